@@ -1,0 +1,196 @@
+"""The Franka Panda arm: joint-delta actions, a Cartesian command path through damped IK.
+
+The action (what policies output and episodes store) is the change of the 7 arm joint angles
+plus a gripper command in [-1, 1] (>= 0 open, < 0 close). Oracles and operators command the
+end effector in Cartesian space (position delta, yaw delta, gripper); ``cartesian_to_action``
+turns that into the same joint-delta action, so everything recorded is in one action space.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+import platformdirs
+import pybullet_data
+
+from aia_engine.sim.world import World
+
+ARM_JOINTS = list(range(7))
+FINGER_JOINTS = (9, 10)
+HAND_LINK = 8
+EE_LINK = 11  # panda_grasptarget: between the fingertips
+
+# End effector at (0.45, 0, 0.45) pointing straight down, yaw 0.
+HOME = np.array([0.0, -0.3497, 0.0, -2.1223, 0.0, 1.7726, 0.7854])
+LOWER = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+UPPER = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+MAX_FORCE = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]) * 2.0
+
+MAX_JOINT_STEP = 0.1  # rad per control step
+MAX_CART_STEP = 0.02  # m per control step (0.4 m/s)
+MAX_YAW_STEP = 0.15  # rad per control step
+FINGER_OPEN = 0.04  # per finger, m
+FINGER_FORCE = 40.0  # N per finger
+FINGER_FRICTION = 1.5
+
+ACTION_DIM = 8
+PROPRIO_DIM = 8
+# Null-space IK takes one entry per movable joint: the 7 arm joints and the 2 fingers.
+IK_LOWER = [*LOWER, 0.0, 0.0]
+IK_UPPER = [*UPPER, FINGER_OPEN, FINGER_OPEN]
+IK_RANGES = [u - lo for u, lo in zip(IK_UPPER, IK_LOWER)]
+IK_REST = [*HOME, FINGER_OPEN, FINGER_OPEN]
+JOINT_DAMPING = [0.05] * 7 + [0.1, 0.1]
+
+
+def light_urdf() -> Path:
+    """The Panda URDF with its collision meshes as visuals.
+
+    The visual meshes hold ~300k lines of OBJ; rendering them dominates frame time. The convex
+    collision meshes look close enough at 128x128 and render several times faster.
+    """
+    src_dir = Path(pybullet_data.getDataPath()) / "franka_panda"
+    text = (src_dir / "panda.urdf").read_text()
+    text = text.replace("meshes/visual/", "meshes/collision/")
+    text = text.replace("package://meshes/", f"{src_dir.as_posix()}/meshes/")
+    digest = hashlib.sha256(text.encode()).hexdigest()[:12]
+    out = Path(platformdirs.user_cache_dir("aia-studio")) / f"panda_light_{digest}.urdf"
+    if not out.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(f".tmp{os.getpid()}")
+        tmp.write_text(text)
+        os.replace(tmp, out)
+    return out
+
+
+def down_quaternion(bullet, yaw: float):
+    """Gripper pointing straight down with the given yaw about the world z axis."""
+    return bullet.getQuaternionFromEuler((np.pi, 0.0, yaw))
+
+
+class Panda:
+    """A Panda on the table at the origin, with geared fingers."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        b = world.bullet
+        self.body = b.loadURDF(str(light_urdf()), (0, 0, 0), useFixedBase=True)
+        for link in range(-1, 12):
+            grey = 0.25 if link in (-1, 3, 7) else 0.92
+            b.changeVisualShape(self.body, link, rgbaColor=[grey, grey, grey + 0.02, 1.0])
+        gear = b.createConstraint(
+            self.body, FINGER_JOINTS[0], self.body, FINGER_JOINTS[1],
+            jointType=b.JOINT_GEAR, jointAxis=[1, 0, 0],
+            parentFramePosition=[0, 0, 0], childFramePosition=[0, 0, 0],
+        )
+        b.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=50)
+        for j in FINGER_JOINTS:
+            b.changeDynamics(self.body, j, lateralFriction=FINGER_FRICTION, spinningFriction=0.01)
+        self.reset()
+
+    def reset(self, joints: np.ndarray = HOME, gripper_open: bool = True) -> None:
+        b = self.world.bullet
+        for j, q in zip(ARM_JOINTS, joints):
+            b.resetJointState(self.body, j, float(q))
+        width = FINGER_OPEN if gripper_open else 0.0
+        for j in FINGER_JOINTS:
+            b.resetJointState(self.body, j, width)
+        self.gripper_command = 1.0 if gripper_open else -1.0
+        self._hold(np.asarray(joints, dtype=float))
+        self._drive_fingers()
+
+    # -- state -----------------------------------------------------------------------
+
+    def joint_angles(self) -> np.ndarray:
+        states = self.world.bullet.getJointStates(self.body, ARM_JOINTS)
+        return np.array([s[0] for s in states])
+
+    def gripper_opening(self) -> float:
+        """Distance between the fingers, 0 (closed) to 0.08 m (open)."""
+        states = self.world.bullet.getJointStates(self.body, FINGER_JOINTS)
+        return float(states[0][0] + states[1][0])
+
+    def proprio(self) -> np.ndarray:
+        return np.append(self.joint_angles(), self.gripper_opening()).astype(np.float32)
+
+    def ee_position(self) -> np.ndarray:
+        return self.world.position(self.body, EE_LINK)
+
+    def ee_yaw(self) -> float:
+        """Yaw of the hand's x axis in the world xy plane (0 at home)."""
+        b = self.world.bullet
+        orn = b.getLinkState(self.body, EE_LINK, computeForwardKinematics=True)[5]
+        m = np.asarray(b.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return float(np.arctan2(m[1, 0], m[0, 0]))
+
+    def hand_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position and rotation matrix of the hand link (the wrist camera's mount)."""
+        b = self.world.bullet
+        state = b.getLinkState(self.body, HAND_LINK, computeForwardKinematics=True)
+        return np.asarray(state[4]), np.asarray(b.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+
+    def finger_contacts(self, body: int) -> tuple[bool, bool]:
+        w = self.world
+        return (
+            w.in_contact(self.body, body, link_a=FINGER_JOINTS[0]),
+            w.in_contact(self.body, body, link_a=FINGER_JOINTS[1]),
+        )
+
+    def is_grasping(self, body: int) -> bool:
+        """Both fingers touch ``body`` and the gripper is commanded closed."""
+        left, right = self.finger_contacts(body)
+        return left and right and self.gripper_command < 0
+
+    # -- commands --------------------------------------------------------------------
+
+    def apply_action(self, action: np.ndarray) -> np.ndarray:
+        """Apply a joint-delta + gripper action; returns the clipped action actually used."""
+        action = np.asarray(action, dtype=float)
+        delta = np.clip(action[:7], -MAX_JOINT_STEP, MAX_JOINT_STEP)
+        gripper = float(np.clip(action[7], -1.0, 1.0))
+        target = np.clip(self.joint_angles() + delta, LOWER, UPPER)
+        self._hold(target)
+        self.gripper_command = gripper
+        self._drive_fingers()
+        return np.append(delta, gripper)
+
+    def cartesian_to_action(
+        self, dpos: np.ndarray, dyaw: float, gripper: float
+    ) -> np.ndarray:
+        """Turn an end-effector command into a joint-delta action (damped IK)."""
+        b = self.world.bullet
+        dpos = np.asarray(dpos, dtype=float)
+        norm = np.linalg.norm(dpos)
+        if norm > MAX_CART_STEP:
+            dpos = dpos * (MAX_CART_STEP / norm)
+        dyaw = float(np.clip(dyaw, -MAX_YAW_STEP, MAX_YAW_STEP))
+        target_pos = self.ee_position() + dpos
+        target_orn = down_quaternion(b, self.ee_yaw() + dyaw)
+        q = self.joint_angles()
+        solution = b.calculateInverseKinematics(
+            self.body, EE_LINK, target_pos.tolist(), target_orn,
+            lowerLimits=IK_LOWER, upperLimits=IK_UPPER,
+            jointRanges=IK_RANGES, restPoses=IK_REST,
+            jointDamping=JOINT_DAMPING, maxNumIterations=20, residualThreshold=1e-5,
+        )
+        delta = np.clip(np.asarray(solution[:7]) - q, -MAX_JOINT_STEP, MAX_JOINT_STEP)
+        return np.append(delta, 1.0 if gripper >= 0 else -1.0).astype(np.float32)
+
+    def _hold(self, target: np.ndarray) -> None:
+        b = self.world.bullet
+        b.setJointMotorControlArray(
+            self.body, ARM_JOINTS, b.POSITION_CONTROL,
+            targetPositions=target.tolist(), forces=MAX_FORCE.tolist(),
+            positionGains=[0.3] * 7, velocityGains=[1.0] * 7,
+        )
+
+    def _drive_fingers(self) -> None:
+        b = self.world.bullet
+        width = FINGER_OPEN if self.gripper_command >= 0 else 0.0
+        b.setJointMotorControlArray(
+            self.body, list(FINGER_JOINTS), b.POSITION_CONTROL,
+            targetPositions=[width, width], forces=[FINGER_FORCE, FINGER_FORCE],
+        )
