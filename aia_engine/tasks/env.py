@@ -79,13 +79,16 @@ class TaskEnv:
         # Let objects settle on the table before the episode starts.
         for _ in range(5):
             self.world.step()
+        self.restart_stage_tracking()
+        return self.observe()
+
+    def restart_stage_tracking(self) -> None:
+        """Start counting steps and sub-stages afresh from the current state."""
         self.steps = 0
         self.tracker = StageTracker(
             len(self.task.stage_names), self.robot.ee_position(), self.task.first_subgoal()
         )
         self.stages = self.tracker.reached.copy()
-        self.succeeded = False
-        return self.observe()
 
     def observe(self) -> Observation:
         t0 = time.perf_counter()
@@ -116,7 +119,6 @@ class TaskEnv:
         self.timings.physics = time.perf_counter() - t0
         self.steps += 1
         success = bool(self.task.success())
-        self.succeeded = success
         self.stages = self.tracker.update(self.robot.ee_position(), self.task.stage_checks(), success)
         done = success or self.steps >= self.task.max_steps
         return StepResult(self.observe(), done, success, self.stages, applied)

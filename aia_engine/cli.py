@@ -1,0 +1,300 @@
+"""`aia`: the studio's command line.
+
+Without a subcommand it shows the oracle performing each task live in the terminal.
+Exit status: 0 done, 1 a problem with files or data, 2 bad usage (unknown names, bad numbers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rich.console import Console
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+class CliError(Exception):
+    """A problem the user can fix; the message says what and how. Exit status 1."""
+
+
+# -- argument types ------------------------------------------------------------------------
+
+
+def positive_int(text: str) -> int:
+    value = _int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return value
+
+
+def seed_int(text: str) -> int:
+    value = _int(text)
+    if not 0 <= value < 2**31:
+        raise argparse.ArgumentTypeError(f"a seed must be between 0 and 2147483647, got {text!r}")
+    return value
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+
+
+def task_name(text: str) -> str:
+    from aia_engine.tasks.registry import task_names
+
+    if text not in task_names():
+        raise argparse.ArgumentTypeError(
+            f"unknown task {text!r}; valid tasks: {', '.join(task_names())}"
+        )
+    return text
+
+
+# -- commands ------------------------------------------------------------------------------
+
+
+def cmd_tasks(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from aia_engine.tasks.registry import task_class, task_names
+
+    table = Table(title="Tasks", title_justify="left")
+    table.add_column("task", style="bold")
+    table.add_column("what success means")
+    table.add_column("stages (cumulative)")
+    table.add_column("max steps", justify="right")
+    for name in task_names():
+        cls = task_class(name)
+        stages = "\n".join(f"{i}. {s}" for i, s in enumerate(cls.stage_names, 1))
+        table.add_row(name, cls.description, stages, str(cls.max_steps))
+    console.print(table)
+    return 0
+
+
+def cmd_demos(args: argparse.Namespace) -> int:
+    from rich.progress import Progress
+
+    from aia_engine.data.episode import episode_files, episode_path, save_episode
+    from aia_engine.tasks.env import TaskEnv
+    from aia_engine.teach.demos import record_oracle_episode
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"{out} exists and is not a directory; choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    existing = episode_files(out)
+    if existing and not args.append:
+        raise CliError(
+            f"{out} already holds {len(existing)} episode(s); nothing was written. "
+            "Use --append to add to them, or choose an empty --out directory."
+        )
+    start = int(existing[-1].stem.split("_")[1]) + 1 if existing else 0
+    env = TaskEnv(args.task, scene_camera=not args.no_scene)
+    saved = failed = 0
+    seed = args.seed
+    try:
+        with Progress(console=err_console, transient=False) as progress:
+            bar = progress.add_task(f"{args.task} demonstrations", total=args.n)
+            while saved < args.n:
+                if failed > args.n:
+                    raise CliError(
+                        f"the oracle failed on {failed} seeds while recording {args.task}; "
+                        "this is a bug in the task, please report it"
+                    )
+                episode = record_oracle_episode(env, seed)
+                seed += 1
+                if not episode.success:
+                    failed += 1
+                    continue
+                save_episode(episode, episode_path(out, start + saved))
+                saved += 1
+                progress.update(bar, advance=1, description=f"{args.task} demonstrations (seed {seed - 1})")
+    finally:
+        env.close()
+    note = f", skipped {failed} seed(s) the oracle failed" if failed else ""
+    console.print(f"wrote {saved} demonstrations to {out} (seeds {args.seed}..{seed - 1}{note})")
+    return 0
+
+
+def cmd_bench_step(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from aia_engine.bench.step import PARTS, measure_step_cost
+
+    tasks = args.task or _all_tasks()
+    rows = []
+    table = Table(title=f"Median cost per control step, ms ({args.steps} steps per task)", title_justify="left")
+    for col in ("task", "cameras", *PARTS, "total"):
+        table.add_column(col, justify="left" if col in ("task", "cameras") else "right")
+    for task in tasks:
+        for scene in (False, True):
+            cost = measure_step_cost(task, steps=args.steps, scene_camera=scene, seed=args.seed)
+            label = "wrist + scene" if scene else "wrist"
+            rows.append({**cost.as_dict(), "cameras": label})
+            ms = cost.median_ms
+            table.add_row(task, label, *(f"{ms[p]:.2f}" for p in (*PARTS, "total")))
+    console.print(table)
+    _write_json(args.json, {"steps_per_task": args.steps, "results": rows})
+    return 0
+
+
+def cmd_bench_oracle(args: argparse.Namespace) -> int:
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from aia_engine.bench.oracle import PERTURB_RANGE, check_oracle
+
+    tasks = args.task or _all_tasks()
+    reports = []
+    with Progress(console=err_console) as progress:
+        for task in tasks:
+            bar = progress.add_task(task, total=args.episodes)
+            reports.append(
+                check_oracle(task, args.episodes, args.seed, lambda: progress.advance(bar))
+            )
+    table = Table(
+        title=f"Oracle over {args.episodes} seeds from {args.seed} "
+        f"(perturbed: {PERTURB_RANGE[0]}-{PERTURB_RANGE[1]} random actions first)",
+        title_justify="left",
+    )
+    for col in ("task", "success", "perturbed success", "median length", "max length", "limit"):
+        table.add_column(col, justify="left" if col == "task" else "right")
+    for r in reports:
+        table.add_row(
+            r.task, f"{r.success_rate:.0%}", f"{r.perturbed_success_rate:.0%}",
+            f"{r.median_length:.0f}", str(r.max_length), str(r.max_steps),
+        )
+    console.print(table)
+    _write_json(args.json, {"episodes": args.episodes, "seed": args.seed, "results": [r.as_dict() for r in reports]})
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    """Watch the oracle perform tasks, wrist and scene views side by side."""
+    import time
+
+    from rich.live import Live
+    from rich.table import Table
+
+    from aia_engine.halfblock import halfblock_text
+    from aia_engine.tasks.env import TaskEnv
+    from aia_engine.tasks.registry import task_class
+    from aia_engine.teach.demos import record_oracle_episode
+
+    tasks = args.task or _all_tasks()
+    if not console.is_terminal:
+        # No terminal to animate: record one episode per task and summarise it.
+        for task in tasks:
+            env = TaskEnv(task)
+            ep = record_oracle_episode(env, args.seed)
+            env.close()
+            console.print(f"{task}: {'success' if ep.success else 'failure'} in {ep.length} steps")
+        return 0
+    with Live(console=console, auto_refresh=False) as live:
+        for task in tasks:
+            names = task_class(task).stage_names
+            env = TaskEnv(task, scene_camera=True)
+            obs = env.reset(args.seed)
+            for step in range(env.max_steps + 1):
+                grid = Table.grid(padding=(0, 2))
+                grid.add_row(halfblock_text(obs.rgb, 48), halfblock_text(obs.scene, 64))
+                stages = "  ".join(
+                    f"[green]✔ {n}[/]" if ok else f"[dim]· {n}[/]" for n, ok in zip(names, env.stages)
+                )
+                grid.add_row(f"[bold]{task}[/] seed {args.seed}  step {step}", stages)
+                live.update(grid, refresh=True)
+                if step == env.max_steps:
+                    break
+                t0 = time.perf_counter()
+                result = env.step(env.oracle_action())
+                obs = result.observation
+                time.sleep(max(0.0, 0.05 - (time.perf_counter() - t0)))
+                if result.done:
+                    break
+            env.close()
+            time.sleep(0.8)
+    return 0
+
+
+# -- wiring --------------------------------------------------------------------------------
+
+
+def _all_tasks() -> list[str]:
+    from aia_engine.tasks.registry import task_names
+
+    return task_names()
+
+
+def _write_json(path: str | None, data: dict) -> None:
+    if path:
+        from aia_engine.data.atomic import write_bytes_atomic
+
+        write_bytes_atomic(Path(path), (json.dumps(data, indent=2) + "\n").encode())
+        console.print(f"wrote {path}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="aia", description="AIA Teaching Studio")
+    from aia_engine import __version__
+
+    parser.add_argument("--version", action="version", version=f"aia {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    show = sub.add_parser("show", help="watch the oracle perform the tasks (the default)")
+    show.add_argument("--task", type=task_name, action="append", help="task to show (repeatable; default all)")
+    show.add_argument("--seed", type=seed_int, default=0)
+    show.set_defaults(func=cmd_show)
+
+    tasks = sub.add_parser("tasks", help="list the tasks and their stages")
+    tasks.set_defaults(func=cmd_tasks)
+
+    demos = sub.add_parser("demos", help="record oracle demonstrations as episode files")
+    demos.add_argument("--task", type=task_name, required=True)
+    demos.add_argument("--n", type=positive_int, required=True, help="number of demonstrations")
+    demos.add_argument("--seed", type=seed_int, default=0, help="seed of the first episode (then +1 each)")
+    demos.add_argument("--out", required=True, help="directory for episode_NNNNN.npz files")
+    demos.add_argument("--append", action="store_true", help="add to episodes already in --out")
+    demos.add_argument("--no-scene", action="store_true", help="do not record scene-camera frames")
+    demos.set_defaults(func=cmd_demos)
+
+    bench = sub.add_parser("bench", help="benchmarks")
+    bench_sub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)
+    step = bench_sub.add_parser("step", help="median cost per control step, by part")
+    step.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
+    step.add_argument("--steps", type=positive_int, default=200, help="control steps per task")
+    step.add_argument("--seed", type=seed_int, default=0)
+    step.add_argument("--json", help="also write the figures to this JSON file")
+    step.set_defaults(func=cmd_bench_step)
+    oracle = bench_sub.add_parser("oracle", help="oracle success, plain and from perturbed states")
+    oracle.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
+    oracle.add_argument("--episodes", type=positive_int, default=50)
+    oracle.add_argument("--seed", type=seed_int, default=0)
+    oracle.add_argument("--json", help="also write the figures to this JSON file")
+    oracle.set_defaults(func=cmd_bench_oracle)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        args = parser.parse_args(["show", *(argv or [])])
+    try:
+        return args.func(args)
+    except CliError as exc:
+        from rich.markup import escape
+
+        err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
+        return 1
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Episode and session storage: the on-disk format (see docs/format.md)."""

@@ -1,0 +1,1 @@
+"""The teaching loop: rounds, teachers, methods as configurations, demonstrations."""
