@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from aia_engine.data.atomic import write_atomic
+from aia_engine.errors import AiaError
 
 SCHEMA_VERSION = 1
 EPISODE_GLOB = "episode_*.npz"
@@ -41,7 +42,7 @@ DTYPES = {
 }
 
 
-class EpisodeFileError(Exception):
+class EpisodeFileError(AiaError):
     """An episode file that cannot be read; the message names the file and the problem."""
 
     def __init__(self, path: Path, problem: str) -> None:

@@ -38,8 +38,10 @@ FINGER_FRICTION = 1.5
 
 ACTION_DIM = 8
 PROPRIO_DIM = 8
-# Null-space IK takes one entry per movable joint: the 7 arm joints and the 2 fingers.
-IK_LOWER = [*LOWER, 0.0, 0.0]
+# Null-space IK takes one entry per movable joint: the 7 arm joints and the 2 fingers. The
+# finger floor sits a little below 0: a finger closed on nothing settles near -0.002, and a
+# joint outside its IK limits makes the solver return tiny steps.
+IK_LOWER = [*LOWER, -0.01, -0.01]
 IK_UPPER = [*UPPER, FINGER_OPEN, FINGER_OPEN]
 IK_RANGES = [u - lo for u, lo in zip(IK_UPPER, IK_LOWER)]
 IK_REST = [*HOME, FINGER_OPEN, FINGER_OPEN]

@@ -30,7 +30,12 @@ class PutRubbishInBin(Task):
     name = "put_rubbish_in_bin"
     description = "pick up the rubbish among the tomatoes and drop it in the bin"
     stage_names = (
-        CORRECT_TRAJECTORY, "approach rubbish", "grasp rubbish", "return to observe", "move to bin", "release",
+        CORRECT_TRAJECTORY,
+        "approach rubbish",
+        "grasp rubbish",
+        "return to observe",
+        "move to bin",
+        "release",
     )
     max_steps = 200
 
@@ -48,8 +53,8 @@ class PutRubbishInBin(Task):
         )
         colours = [TOMATO_COLOURS[i] for i in rng.choice(3, size=2, replace=False)]
         self.tomatoes = [
-            w.add_cylinder(TOMATO_RADIUS, TOMATO_HEIGHT, [*xy, TOMATO_HEIGHT / 2], mass=0.06, rgba=c)
-            for xy, c in zip(tomato_xys, colours)
+            w.add_cylinder(TOMATO_RADIUS, TOMATO_HEIGHT, [*xy, TOMATO_HEIGHT / 2], 0.06, rgba)
+            for xy, rgba in zip(tomato_xys, colours)
         ]
         wall_x = (BIN_WALL / 2, BIN_HALF, BIN_HEIGHT / 2)
         wall_y = (BIN_INNER, BIN_WALL / 2, BIN_HEIGHT / 2)
@@ -69,11 +74,13 @@ class PutRubbishInBin(Task):
     def _placements(rng: np.random.Generator) -> list[np.ndarray]:
         """Bin, rubbish and two tomatoes over the workspace; the bin kept clear of the others."""
         for _ in range(1000):
-            points = [WORKSPACE_CENTRE + rng.uniform(-WORKSPACE_HALF, WORKSPACE_HALF, 2) for _ in range(4)]
+            points = [WORKSPACE_CENTRE + rng.uniform(-WORKSPACE_HALF, WORKSPACE_HALF, 2)
+                      for _ in range(4)]
             bin_xy, rubbish_xy, *tomato_xys = points
             apart = all(np.linalg.norm(a - b) >= 0.09 for a, b in combinations(points[1:], 2))
+            tomato_clearance = BIN_HALF * np.sqrt(2) + TOMATO_RADIUS + 0.01  # outside any corner
             clear = np.linalg.norm(rubbish_xy - bin_xy) >= BIN_CLEARANCE and all(
-                np.linalg.norm(t - bin_xy) >= BIN_HALF * np.sqrt(2) + TOMATO_RADIUS + 0.01 for t in tomato_xys
+                np.linalg.norm(t - bin_xy) >= tomato_clearance for t in tomato_xys
             )
             if apart and clear:
                 return points
@@ -84,6 +91,14 @@ class PutRubbishInBin(Task):
 
     def _rubbish(self) -> np.ndarray:
         return self.world.position(self.rubbish)
+
+    def _rubbish_yaw(self) -> float:
+        """Yaw of the rubbish's most horizontal edge: well defined even when it lies on its side."""
+        b = self.world.bullet
+        orn = b.getBasePositionAndOrientation(self.rubbish)[1]
+        axes = np.asarray(b.getMatrixFromQuaternion(orn)).reshape(3, 3)  # columns: its axes
+        edge = axes[:, np.argmin(np.abs(axes[2]))]
+        return float(np.arctan2(edge[1], edge[0]))
 
     def _in_bin_frame(self, point: np.ndarray) -> np.ndarray:
         """``point`` relative to the bin: x, y along its walls, z above the table."""
@@ -138,7 +153,7 @@ class PutRubbishInBin(Task):
     def _pick(self, ee: np.ndarray, rubbish: np.ndarray) -> Command:
         """Not holding it: centre above the rubbish, descend, close (as in pick_and_lift)."""
         robot = self.robot
-        dyaw = grasp_yaw(robot.ee_yaw(), self.world.yaw(self.rubbish))
+        dyaw = grasp_yaw(robot.ee_yaw(), self._rubbish_yaw())
         if robot.gripper_opening() < 2 * min(RUBBISH_HALF[:2]) - 0.004:
             # Closed but not holding: open and back off upward.
             return Command(toward(ee, [ee[0], ee[1], rubbish[2] + HOVER]), 0.0, 1.0)

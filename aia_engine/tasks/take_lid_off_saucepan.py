@@ -1,23 +1,27 @@
-"""Take the lid off a saucepan: grasp the lid's bar knob and lift the lid clear of the pan."""
+"""Take the lid off a saucepan: grasp the lid's bar knob and lift the lid 12 cm clear of the
+pan. The pan's yaw (its handle's direction) sets the knob's, so the hand must turn to it."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from aia_engine.sim.panda import LOWER, UPPER
+from aia_engine.sim.world import World
 from aia_engine.tasks.base import CORRECT_TRAJECTORY, Command, Task, grasp_yaw, toward
 from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
 
 PAN_RADIUS = 0.08  # outer radius of the wall ring
 PAN_HEIGHT = 0.06
+BOTTOM_THICKNESS = 0.008
 WALL_THICKNESS = 0.006
 WALL_SEGMENTS = 10
 PAN_COLOUR = (0.35, 0.37, 0.42, 1.0)
+HANDLE_HALF = (0.06, 0.012, 0.006)
 HANDLE_COLOUR = (0.12, 0.12, 0.12, 1.0)
 
 LID_RADIUS = PAN_RADIUS + 0.008
 LID_THICKNESS = 0.008
-FLANGE_DEPTH = 0.008  # a disk under the lid, inside the rim, keeps the lid centred
 KNOB_HALF = (0.025, 0.008, 0.015)  # a bar, along the lid's x axis
 KNOB_CENTRE_Z = LID_THICKNESS / 2 + KNOB_HALF[2]  # above the lid's centre
 LID_COLOUR = (0.75, 0.78, 0.82, 1.0)
@@ -26,39 +30,55 @@ KNOB_COLOUR = (0.85, 0.15, 0.1, 1.0)
 REST_Z = PAN_HEIGHT + LID_THICKNESS / 2  # lid centre when it sits on the rim
 GRASP_ABOVE_KNOB = 0.004  # grasp a little above the knob's centre: fingertips clear the lid
 HOVER = 0.10  # pre-grasp height above the grasp point
-LIFT = 0.12  # success: lid centre this far above its resting height ...
-LIFT_Z = REST_Z + LIFT
+LIFT_Z = REST_Z + 0.12  # success: the grasped lid's centre above this height
 
 
-def _add_pan(world, xy, yaw: float) -> int:
-    """Bottom disk, a ring of wall boxes turned to face the centre, a handle along +x.
+def _add_pan(world: World, xy: np.ndarray, yaw: float) -> int:
+    """A static pan (fixed as if on a hob; a free one costs ~2 ms more a step): a bottom
+    disk, a ring of wall boxes each turned to face the centre, a handle along the pan's +x.
 
     ``World.add_compound`` takes no per-part rotation, so the pan is built here directly.
     """
     b = world.bullet
     chord = 2 * PAN_RADIUS * np.tan(np.pi / WALL_SEGMENTS)
     ring = PAN_RADIUS - WALL_THICKNESS / 2
-    angles = 2 * np.pi * np.arange(WALL_SEGMENTS) / WALL_SEGMENTS
-    types = [b.GEOM_CYLINDER] + [b.GEOM_BOX] * (WALL_SEGMENTS + 1)
-    half = [[0, 0, 0]] + [[WALL_THICKNESS / 2, chord / 2, PAN_HEIGHT / 2]] * WALL_SEGMENTS
-    half.append([0.06, 0.012, 0.006])
-    frames = [[0, 0, 0.004]] + [[ring * np.cos(a), ring * np.sin(a), PAN_HEIGHT / 2] for a in angles]
-    frames.append([PAN_RADIUS + 0.055, 0, PAN_HEIGHT - 0.012])
-    turns = [[0, 0, 0, 1]] + [b.getQuaternionFromEuler((0, 0, a)) for a in angles] + [[0, 0, 0, 1]]
-    shape = dict(
-        shapeTypes=types, halfExtents=half, radii=[PAN_RADIUS] + [0] * (WALL_SEGMENTS + 1),
-        lengths=[0.008] + [0] * (WALL_SEGMENTS + 1),
-    )
+    wall_half_height = (PAN_HEIGHT - BOTTOM_THICKNESS) / 2
+    no_turn = (0.0, 0.0, 0.0, 1.0)
+    # (type, half extents, radius, length, position, orientation, colour)
+    parts = [(b.GEOM_CYLINDER, (0, 0, 0), PAN_RADIUS, BOTTOM_THICKNESS,
+              (0, 0, BOTTOM_THICKNESS / 2), no_turn, PAN_COLOUR)]
+    wall_half = (WALL_THICKNESS / 2, chord / 2, wall_half_height)
+    wall_z = BOTTOM_THICKNESS + wall_half_height
+    for angle in 2 * np.pi * np.arange(WALL_SEGMENTS) / WALL_SEGMENTS:
+        at = (ring * np.cos(angle), ring * np.sin(angle), wall_z)
+        turn = b.getQuaternionFromEuler((0, 0, angle))
+        parts.append((b.GEOM_BOX, wall_half, 0, 0, at, turn, PAN_COLOUR))
+    handle_at = (PAN_RADIUS + HANDLE_HALF[0] - 0.005, 0, PAN_HEIGHT - 0.012)
+    parts.append((b.GEOM_BOX, HANDLE_HALF, 0, 0, handle_at, no_turn, HANDLE_COLOUR))
+    types, halves, radii, lengths, frames, turns, colours = (list(c) for c in zip(*parts))
+    shape = dict(shapeTypes=types, halfExtents=halves, radii=radii, lengths=lengths)
     col = b.createCollisionShapeArray(
         **shape, collisionFramePositions=frames, collisionFrameOrientations=turns
     )
     vis = b.createVisualShapeArray(
-        **shape, visualFramePositions=frames, visualFrameOrientations=turns,
-        rgbaColors=[PAN_COLOUR] * (WALL_SEGMENTS + 1) + [HANDLE_COLOUR],
+        **shape, visualFramePositions=frames, visualFrameOrientations=turns, rgbaColors=colours
     )
-    pan = b.createMultiBody(1.0, col, vis, [*xy, 0.0], b.getQuaternionFromEuler((0, 0, yaw)))
+    pan = b.createMultiBody(0.0, col, vis, [*xy, 0.0], b.getQuaternionFromEuler((0, 0, yaw)))
     world.set_friction(pan, 1.0)
     return pan
+
+
+def wrist_safe_yaw(dyaw: float, wrist_angle: float, symmetry: float, margin: float = 0.3) -> float:
+    """The smallest yaw change equivalent to ``dyaw`` (modulo ``symmetry``) that keeps the
+    last arm joint away from its limits: IK tracks badly with that joint pinned.
+
+    Turning the hand by +dyaw about the world z axis turns the pointing-down wrist by -dyaw.
+    """
+    choices = sorted((dyaw + k * symmetry for k in range(-2, 3)), key=abs)
+    for choice in choices:
+        if LOWER[6] + margin <= wrist_angle - choice <= UPPER[6] - margin:
+            return choice
+    return dyaw
 
 
 @register
@@ -75,8 +95,6 @@ class TakeLidOffSaucepan(Task):
         self.pan = _add_pan(w, xy, yaw)
         lid_parts = [
             ("cylinder", (LID_RADIUS, LID_THICKNESS), (0, 0, 0), LID_COLOUR),
-            ("cylinder", (PAN_RADIUS - WALL_THICKNESS - 0.004, FLANGE_DEPTH),
-             (0, 0, -(LID_THICKNESS + FLANGE_DEPTH) / 2), LID_COLOUR),
             ("box", KNOB_HALF, (0, 0, KNOB_CENTRE_Z), KNOB_COLOUR),
         ]
         self.lid = w.add_compound(lid_parts, [*xy, REST_Z], yaw, mass=0.15)
@@ -105,7 +123,8 @@ class TakeLidOffSaucepan(Task):
     def oracle(self) -> Command:
         robot = self.robot
         ee, knob = robot.ee_position(), self._grasp_point()
-        dyaw = grasp_yaw(robot.ee_yaw(), self.world.yaw(self.lid), symmetry=np.pi)
+        dyaw = grasp_yaw(robot.ee_yaw(), self.world.yaw(self.lid), np.pi)
+        dyaw = wrist_safe_yaw(dyaw, robot.joint_angles()[6], np.pi)
         if robot.is_grasping(self.lid):
             lid_z = self.world.position(self.lid)[2]
             return Command(toward(ee, [ee[0], ee[1], ee[2] + LIFT_Z + 0.03 - lid_z]), 0.0, -1.0)
@@ -113,7 +132,7 @@ class TakeLidOffSaucepan(Task):
             # Closed but not holding: open and back off upward.
             return Command(toward(ee, [ee[0], ee[1], knob[2] + HOVER]), 0.0, 1.0)
         xy_error = np.linalg.norm(ee[:2] - knob[:2])
-        if xy_error > 0.006 or abs(dyaw) > 0.08:
+        if xy_error > 0.01 or abs(dyaw) > 0.08:
             # Align above the knob first; only descend once centred.
             height = knob[2] + (HOVER if xy_error > 0.02 else max(ee[2] - knob[2], 0.02))
             return Command(toward(ee, [knob[0], knob[1], height]), dyaw, 1.0)

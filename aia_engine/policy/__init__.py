@@ -1,0 +1,1 @@
+"""The ConvLSTM policy: network, normalisation, training, checkpoints, evaluation."""

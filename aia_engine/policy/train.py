@@ -1,0 +1,111 @@
+"""Training on per-step weighted loss, from scratch or fine-tuning an earlier policy.
+
+The loss is a weighted mean squared error on normalised actions (the Gaussian likelihood with a
+fixed sigma that CEILing uses, up to a constant): sum_t w_t * |a_t - pi(s_t)|^2 / sum_t w_t.
+Whole sequences are trained (no truncated backpropagation); the convolution runs only on real
+steps, not on padding.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from aia_engine.policy.config import TrainConfig
+from aia_engine.policy.dataset import Batch, SequenceDataset
+from aia_engine.policy.network import ConvLSTMPolicy
+
+
+@dataclass
+class TrainReport:
+    epochs: int = 0
+    train_loss: list[float] = field(default_factory=list)
+    val_loss: list[float] = field(default_factory=list)
+    seconds: float = 0.0
+    frames: int = 0
+
+    @property
+    def frames_per_second(self) -> float:
+        return self.frames / self.seconds if self.seconds else 0.0
+
+    def as_dict(self) -> dict:
+        return {
+            "epochs": self.epochs,
+            "train_loss": self.train_loss,
+            "val_loss": self.val_loss,
+            "seconds": round(self.seconds, 3),
+            "frames_per_second": round(self.frames_per_second, 1),
+        }
+
+
+def forward_batch(policy: ConvLSTMPolicy, batch: Batch) -> torch.Tensor:
+    """Predicted normalised actions (B, T, A); the encoder sees only real (unpadded) steps."""
+    b, t = batch.mask.shape
+    features = policy.encoder(batch.images[batch.mask])
+    sequence = features.new_zeros(b, t, features.shape[-1])
+    sequence[batch.mask] = features
+    out, _ = policy.lstm(torch.cat([sequence, batch.proprio], dim=-1))
+    return policy.head(out)
+
+
+def weighted_loss(pred: torch.Tensor, target: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    per_step = (pred - target).pow(2).mean(dim=-1)
+    return (per_step * weights).sum() / weights.sum().clamp_min(1e-8)
+
+
+def evaluate_loss(policy: ConvLSTMPolicy, data: SequenceDataset, batch_size: int = 16) -> float:
+    policy.eval()
+    total, weight = 0.0, 0.0
+    with torch.no_grad():
+        for i in range(0, len(data), batch_size):
+            batch = data.batch(range(i, min(i + batch_size, len(data))))
+            w = float(batch.weights.sum())
+            total += float(weighted_loss(forward_batch(policy, batch), batch.actions, batch.weights)) * w
+            weight += w
+    policy.train()
+    return total / weight if weight else float("nan")
+
+
+def train(
+    policy: ConvLSTMPolicy,
+    data: SequenceDataset,
+    config: TrainConfig = TrainConfig(),
+    val: SequenceDataset | None = None,
+    progress: Callable[[int, float, float | None], None] | None = None,
+) -> TrainReport:
+    """Train ``policy`` in place; ``progress(epoch, train_loss, val_loss)`` after each epoch."""
+    torch.set_num_threads(config.threads)
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    optimiser = torch.optim.Adam(policy.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    report = TrainReport()
+    policy.train()
+    start = time.perf_counter()
+    for epoch in range(config.epochs):
+        losses, weights = [], []
+        for batch in data.batches(config.batch_size, rng):
+            if float(batch.weights.sum()) <= 0:
+                continue
+            loss = weighted_loss(forward_batch(policy, batch), batch.actions, batch.weights)
+            optimiser.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), config.grad_clip)
+            optimiser.step()
+            losses.append(loss.item())
+            weights.append(float(batch.weights.sum()))
+            report.frames += batch.frames
+        train_loss = float(np.average(losses, weights=weights)) if losses else float("nan")
+        val_loss = evaluate_loss(policy, val) if val is not None else None
+        report.train_loss.append(train_loss)
+        if val_loss is not None:
+            report.val_loss.append(val_loss)
+        report.epochs = epoch + 1
+        if progress:
+            progress(epoch + 1, train_loss, val_loss)
+    report.seconds = time.perf_counter() - start
+    policy.eval()
+    return report

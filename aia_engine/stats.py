@@ -1,0 +1,40 @@
+"""Small statistics used in reports: binomial intervals, means with intervals over seeds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+Z95 = 1.959964
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """95% Wilson score interval for a success rate (well behaved at 0% and 100%)."""
+    if n <= 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+# Student's t, two-sided 95%, by degrees of freedom (few seeds need it: z would be too narrow).
+T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306,
+       9: 2.262, 10: 2.228, 15: 2.131, 20: 2.086, 30: 2.042}
+
+
+def t95(df: int) -> float:
+    """Critical value for ``df`` degrees of freedom, rounded toward the wider interval."""
+    return T95[max(k for k in T95 if k <= max(df, 1))]
+
+
+def mean_interval(values) -> tuple[float, float, float]:
+    """Mean and 95% t interval of the mean; a single value has a zero-width interval."""
+    v = np.asarray(values, dtype=float)
+    mean = float(v.mean())
+    if len(v) < 2:
+        return mean, mean, mean
+    half = t95(len(v) - 1) * float(v.std(ddof=1)) / math.sqrt(len(v))
+    return mean, mean - half, mean + half
