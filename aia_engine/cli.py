@@ -86,9 +86,9 @@ def cmd_tasks(args: argparse.Namespace) -> int:
     from aia_engine.tasks.registry import task_class, task_names
 
     table = Table(title="Tasks", title_justify="left")
-    table.add_column("task", style="bold")
-    table.add_column("what success means")
-    table.add_column("stages (cumulative)")
+    table.add_column("task", style="bold", no_wrap=True)
+    table.add_column("what success means", ratio=1)
+    table.add_column("stages (cumulative)", no_wrap=True)
     table.add_column("max steps", justify="right")
     for name in task_names():
         cls = task_class(name)
@@ -243,6 +243,26 @@ def cmd_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_frames(args: argparse.Namespace) -> int:
+    """Write the wrist and scene views at reset as PNGs: see what the policy and operator see."""
+    import cv2
+
+    from aia_engine.tasks.env import TaskEnv
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for task in args.task or _all_tasks():
+        env = TaskEnv(task, scene_camera=True)
+        obs = env.reset(args.seed)
+        env.close()
+        for view, rgb in (("wrist", obs.rgb), ("scene", obs.scene)):
+            path = out / f"{task}_{view}.png"
+            if not cv2.imwrite(str(path), rgb[:, :, ::-1]):
+                raise CliError(f"could not write {path}")
+            console.print(f"wrote {path}")
+    return 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -369,6 +389,12 @@ def build_parser() -> argparse.ArgumentParser:
     demos.add_argument("--append", action="store_true", help="add to episodes already in --out")
     demos.add_argument("--no-scene", action="store_true", help="do not record scene-camera frames")
     demos.set_defaults(func=cmd_demos)
+
+    frames = sub.add_parser("frames", help="save the wrist and scene views at reset as PNG files")
+    frames.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
+    frames.add_argument("--seed", type=seed_int, default=0)
+    frames.add_argument("--out", default="docs/images", help="directory for the PNG files")
+    frames.set_defaults(func=cmd_frames)
 
     train = sub.add_parser("train", help="train a policy by behavioural cloning from episode directories")
     train.add_argument("episodes", nargs="+", help="directories of episode files")

@@ -12,6 +12,7 @@ class TrainConfig:
     lr: float = 3e-4
     weight_decay: float = 3e-6
     grad_clip: float = 1.0
+    augment_shift: int = 4  # pixels; 0 turns the augmentation off
     seed: int = 0
     threads: int = 2
 

@@ -4,6 +4,9 @@ Three stride-2 convolutions take the 128x128 image to a 16x16 feature map, flatt
 embedding keeps *where* things are) and projected to ``embedding`` features; joined with the
 normalised proprioception they feed an LSTM with 256 hidden units, whose output is the
 normalised action (7 joint deltas + gripper).
+
+The convolutions run in channels-last memory layout with ReLU: on this CPU (oneDNN, AVX2) that
+trains the encoder about 3.5x faster than NCHW with ELU, for the same sizes (bench/train.py).
 """
 
 from __future__ import annotations
@@ -40,15 +43,15 @@ class ConvEncoder(nn.Module):
         super().__init__()
         c1, c2, c3 = config.channels
         self.conv = nn.Sequential(
-            nn.Conv2d(3, c1, 3, stride=2, padding=1), nn.ELU(),
-            nn.Conv2d(c1, c2, 3, stride=2, padding=1), nn.ELU(),
-            nn.Conv2d(c2, c3, 3, stride=2, padding=1), nn.ELU(),
-        )
+            nn.Conv2d(3, c1, 3, stride=2, padding=1), nn.ReLU(),
+            nn.Conv2d(c1, c2, 3, stride=2, padding=1), nn.ReLU(),
+            nn.Conv2d(c2, c3, 3, stride=2, padding=1), nn.ReLU(),
+        ).to(memory_format=torch.channels_last)
         side = config.image_size // 8
-        self.project = nn.Sequential(nn.Flatten(), nn.Linear(c3 * side * side, config.embedding), nn.ELU())
+        self.project = nn.Sequential(nn.Flatten(), nn.Linear(c3 * side * side, config.embedding), nn.ReLU())
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
-        x = images.float().mul_(1.0 / 255.0).sub_(0.5)
+        x = images.contiguous(memory_format=torch.channels_last).float().mul_(1.0 / 255.0).sub_(0.5)
         return self.project(self.conv(x))
 
 

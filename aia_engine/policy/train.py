@@ -52,6 +52,22 @@ def forward_batch(policy: ConvLSTMPolicy, batch: Batch) -> torch.Tensor:
     return policy.head(out)
 
 
+def random_shift(images: torch.Tensor, max_shift: int, generator: torch.Generator) -> torch.Tensor:
+    """Shift each sequence's frames by one random offset of up to ``max_shift`` pixels, edges
+    repeated: like a slightly different camera mount per episode (DrQ-style augmentation,
+    which keeps a few demonstrations from being memorised pixel by pixel)."""
+    if max_shift <= 0:
+        return images
+    b, _, _, h, w = images.shape
+    offsets = torch.randint(-max_shift, max_shift + 1, (b, 2), generator=generator)
+    out = torch.empty_like(images)
+    for i, (dy, dx) in enumerate(offsets.tolist()):
+        rows = (torch.arange(h) + dy).clamp_(0, h - 1)
+        cols = (torch.arange(w) + dx).clamp_(0, w - 1)
+        out[i] = images[i][:, :, rows][:, :, :, cols]
+    return out
+
+
 def weighted_loss(pred: torch.Tensor, target: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
     per_step = (pred - target).pow(2).mean(dim=-1)
     return (per_step * weights).sum() / weights.sum().clamp_min(1e-8)
@@ -81,6 +97,7 @@ def train(
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
+    shifts = torch.Generator().manual_seed(config.seed)
     optimiser = torch.optim.Adam(policy.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     report = TrainReport()
     policy.train()
@@ -90,6 +107,7 @@ def train(
         for batch in data.batches(config.batch_size, rng):
             if float(batch.weights.sum()) <= 0:
                 continue
+            batch.images = random_shift(batch.images, config.augment_shift, shifts)
             loss = weighted_loss(forward_batch(policy, batch), batch.actions, batch.weights)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()

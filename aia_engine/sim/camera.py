@@ -1,7 +1,8 @@
 """Cameras: the wrist camera the policy sees and the over-the-shoulder scene camera.
 
-Both use the Tiny renderer without shadows. The wrist render hides the arm links (they sit
-behind the camera but would still be rasterised), which cuts its cost several times.
+Both use the Tiny renderer without shadows. The wrist render hides the arm and the hand (they
+sit behind or beside the camera but would still be rasterised, and the hand would fill the
+lower third of the image); the fingers stay visible, as on a real wrist camera.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ class WristCamera:
         self.proj = world.bullet.computeProjectionMatrixFOV(self.FOV, 1.0, 0.01, 2.0)
         self._visible_colours = {
             link: world.bullet.getVisualShapeData(robot.body)[i][7]
-            for i, link in enumerate(range(-1, HAND_LINK))
+            for i, link in enumerate(range(-1, HAND_LINK + 1))
         }
 
     def render(self, segmentation: bool = False) -> Frame:
@@ -71,10 +72,10 @@ class WristCamera:
 
 
 class SceneCamera:
-    """A fixed camera over the robot's right shoulder, for the operator and for review."""
+    """A fixed camera above the robot's right side: the workspace and the gripper at once."""
 
-    EYE = (-0.2, -0.55, 0.75)
-    TARGET = (0.5, 0.0, 0.05)
+    EYE = (0.2, -0.7, 0.8)
+    TARGET = (0.47, 0.0, 0.18)
     FOV = 55.0
 
     def __init__(self, world: World, size: tuple[int, int] = SCENE_SIZE) -> None:

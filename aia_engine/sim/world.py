@@ -7,10 +7,16 @@ its own server (``BulletClient``), so several worlds can live in one process.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
+
+from aia_engine.sim.quiet import quiet_fd
+
+with quiet_fd(2):  # pybullet writes its build time to stderr on import
+    import pybullet as p
+    from pybullet_utils.bullet_client import BulletClient
 
 PHYSICS_HZ = 240
 CONTROL_HZ = 20
@@ -21,11 +27,33 @@ TABLE_COLOUR = (0.62, 0.52, 0.40, 1.0)
 OBJECT_FRICTION = 1.0
 
 
+@dataclass(frozen=True)
+class Part:
+    """One shape of a compound body, placed in the body's frame.
+
+    ``size`` is the half extents of a box, or (radius, height) of a cylinder. A part with
+    ``collide=False`` is only drawn: detail that would otherwise snag, such as a plug's
+    prongs inside a wall without holes.
+    """
+
+    kind: Literal["box", "cylinder"]
+    size: Sequence[float]
+    position: Sequence[float]
+    rgba: Sequence[float]
+    yaw: float = 0.0  # about the body's z axis
+    collide: bool = True
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("box", "cylinder"):
+            raise ValueError(f"unknown shape kind {self.kind!r}; use 'box' or 'cylinder'")
+
+
 class World:
     """A physics server with a table whose top is the plane z = 0."""
 
     def __init__(self) -> None:
-        self.bullet = BulletClient(connection_mode=p.DIRECT)
+        with quiet_fd(1):  # and "argv[0]=" to stdout on connect
+            self.bullet = BulletClient(connection_mode=p.DIRECT)
         self.reset()
 
     def reset(self) -> None:
@@ -85,37 +113,39 @@ class World:
         self.set_friction(body, friction)
         return body
 
+    def shapes(self, parts: Sequence[Part]) -> tuple[int, int]:
+        """The collision shape (-1 when no part collides) and the visual shape of ``parts``,
+        for a body's base or for a multi-body link."""
+        b = self.bullet
+        colliding = [part for part in parts if part.collide]
+        col = -1
+        if colliding:
+            shape, positions, orientations = _shape_arrays(b, colliding)
+            col = b.createCollisionShapeArray(
+                **shape,
+                collisionFramePositions=positions,
+                collisionFrameOrientations=orientations,
+            )
+        shape, positions, orientations = _shape_arrays(b, parts)
+        vis = b.createVisualShapeArray(
+            **shape,
+            rgbaColors=[list(part.rgba) for part in parts],
+            visualFramePositions=positions,
+            visualFrameOrientations=orientations,
+        )
+        return col, vis
+
     def add_compound(
         self,
-        parts: Sequence[tuple[str, Sequence[float], Sequence[float], Sequence[float]]],
+        parts: Sequence[Part],
         position: Sequence[float],
         yaw: float = 0.0,
         mass: float = 0.0,
         friction: float = OBJECT_FRICTION,
     ) -> int:
-        """A rigid body made of several shapes.
-
-        ``parts`` holds ``(kind, size, local_position, rgba)`` with kind ``"box"`` (size = half
-        extents) or ``"cylinder"`` (size = radius, height).
-        """
+        """A rigid body made of several shapes."""
         b = self.bullet
-        kinds, sizes, frames, colours = zip(*parts)
-        col_args, vis_args = _shape_arrays(b, kinds, sizes)
-        col = b.createCollisionShapeArray(
-            shapeTypes=col_args["types"],
-            halfExtents=col_args["half"],
-            radii=col_args["radii"],
-            lengths=col_args["lengths"],
-            collisionFramePositions=[list(f) for f in frames],
-        )
-        vis = b.createVisualShapeArray(
-            shapeTypes=vis_args["types"],
-            halfExtents=vis_args["half"],
-            radii=vis_args["radii"],
-            lengths=vis_args["lengths"],
-            rgbaColors=[list(c) for c in colours],
-            visualFramePositions=[list(f) for f in frames],
-        )
+        col, vis = self.shapes(parts)
         body = b.createMultiBody(
             mass, col, vis, list(position), b.getQuaternionFromEuler((0.0, 0.0, yaw))
         )
@@ -148,20 +178,21 @@ class World:
         return len(self.bullet.getContactPoints(bodyA=a, bodyB=b, **kwargs)) > 0
 
 
-def _shape_arrays(b: BulletClient, kinds, sizes):
+def _shape_arrays(b: BulletClient, parts: Sequence[Part]):
+    """Bullet's per-shape argument lists for ``parts``, and each part's frame."""
     types, half, radii, lengths = [], [], [], []
-    for kind, size in zip(kinds, sizes):
-        if kind == "box":
+    for part in parts:
+        if part.kind == "box":
             types.append(b.GEOM_BOX)
-            half.append(list(size))
+            half.append(list(part.size))
             radii.append(0.0)
             lengths.append(0.0)
-        elif kind == "cylinder":
+        else:
             types.append(b.GEOM_CYLINDER)
             half.append([0.0, 0.0, 0.0])
-            radii.append(float(size[0]))
-            lengths.append(float(size[1]))
-        else:
-            raise ValueError(f"unknown shape kind {kind!r}; use 'box' or 'cylinder'")
-    args = {"types": types, "half": half, "radii": radii, "lengths": lengths}
-    return args, args
+            radii.append(float(part.size[0]))
+            lengths.append(float(part.size[1]))
+    shape = {"shapeTypes": types, "halfExtents": half, "radii": radii, "lengths": lengths}
+    positions = [list(part.position) for part in parts]
+    orientations = [b.getQuaternionFromEuler((0.0, 0.0, part.yaw)) for part in parts]
+    return shape, positions, orientations

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aia_engine.sim.panda import Panda
+from aia_engine.sim.panda import LOWER, UPPER, Panda
 from aia_engine.sim.world import World
 
 CORRECT_TRAJECTORY = "correct trajectory"
@@ -43,6 +43,19 @@ def grasp_yaw(ee_yaw: float, object_yaw: float, symmetry: float = np.pi / 2) -> 
     """The yaw change that aligns the fingers with an object symmetric under ``symmetry``."""
     diff = wrap_angle(object_yaw - ee_yaw)
     return float((diff + symmetry / 2) % symmetry - symmetry / 2)
+
+
+def wrist_safe_yaw(dyaw: float, wrist_angle: float, symmetry: float, margin: float = 0.3) -> float:
+    """The smallest yaw change equivalent to ``dyaw`` (modulo ``symmetry``) that keeps the
+    last arm joint away from its limits: IK tracks badly with that joint pinned.
+
+    Turning the hand by +dyaw about the world z axis turns the pointing-down wrist by -dyaw.
+    """
+    choices = sorted((dyaw + k * symmetry for k in range(-2, 3)), key=abs)
+    for choice in choices:
+        if LOWER[6] + margin <= wrist_angle - choice <= UPPER[6] - margin:
+            return choice
+    return dyaw
 
 
 class Task(ABC):

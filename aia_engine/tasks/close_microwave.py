@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from aia_engine.sim.world import Part
 from aia_engine.tasks.base import CORRECT_TRAJECTORY, Command, Task, toward, wrap_angle
 from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
@@ -77,36 +78,25 @@ class CloseMicrowave(Task):
         )
 
     def _build_body(self) -> int:
-        b = self.world.bullet
+        w, b = self.world, self.world.bullet
         front = DEPTH / 2 + 0.001
-        housing_half = [DEPTH / 2, WIDTH / 2, HEIGHT / 2]
-        housing_col = b.createCollisionShape(b.GEOM_BOX, halfExtents=housing_half)
-        housing_vis = b.createVisualShapeArray(
-            shapeTypes=[b.GEOM_BOX] * 3,
-            halfExtents=[
-                housing_half,
-                [0.001, DOOR_WIDTH / 2 - 0.015, HEIGHT / 2 - 0.015],
-                [0.001, (WIDTH - DOOR_WIDTH) / 2 - 0.01, HEIGHT / 2 - 0.02],
-            ],
-            rgbaColors=[HOUSING_COLOUR, CAVITY_COLOUR, PANEL_COLOUR],
-            visualFramePositions=[
-                [0, 0, 0],
-                [front, HINGE[1] + DOOR_WIDTH / 2, 0],
-                [front, (HINGE[1] + DOOR_WIDTH + WIDTH / 2) / 2, 0],
-            ],
-        )
+        cavity_half = (0.001, DOOR_WIDTH / 2 - 0.015, HEIGHT / 2 - 0.015)
+        cavity_at = (front, HINGE[1] + DOOR_WIDTH / 2, 0)
+        panel_half = (0.001, (WIDTH - DOOR_WIDTH) / 2 - 0.01, HEIGHT / 2 - 0.02)
+        panel_at = (front, (HINGE[1] + DOOR_WIDTH + WIDTH / 2) / 2, 0)
+        # The cavity and the control panel are only painted on the housing's front face.
+        housing_col, housing_vis = w.shapes([
+            Part("box", (DEPTH / 2, WIDTH / 2, HEIGHT / 2), (0, 0, 0), HOUSING_COLOUR),
+            Part("box", cavity_half, cavity_at, CAVITY_COLOUR, collide=False),
+            Part("box", panel_half, panel_at, PANEL_COLOUR, collide=False),
+        ])
         # The door's frame sits on the hinge; closed, the door extends along local +y.
-        door_half = [DOOR_THICKNESS / 2, DOOR_WIDTH / 2, HEIGHT / 2]
-        handle_half = [0.008, 0.006, 0.05]
-        door_parts = [[0, DOOR_WIDTH / 2, 0], [DOOR_THICKNESS / 2 + 0.008, DOOR_WIDTH - 0.02, 0]]
-        door_col = b.createCollisionShapeArray(
-            shapeTypes=[b.GEOM_BOX] * 2, halfExtents=[door_half, handle_half],
-            collisionFramePositions=door_parts,
-        )
-        door_vis = b.createVisualShapeArray(
-            shapeTypes=[b.GEOM_BOX] * 2, halfExtents=[door_half, handle_half],
-            rgbaColors=[DOOR_COLOUR, HANDLE_COLOUR], visualFramePositions=door_parts,
-        )
+        door_half = (DOOR_THICKNESS / 2, DOOR_WIDTH / 2, HEIGHT / 2)
+        handle_at = (DOOR_THICKNESS / 2 + 0.008, DOOR_WIDTH - 0.02, 0)
+        door_col, door_vis = w.shapes([
+            Part("box", door_half, (0, DOOR_WIDTH / 2, 0), DOOR_COLOUR),
+            Part("box", (0.008, 0.006, 0.05), handle_at, HANDLE_COLOUR),
+        ])
         body = b.createMultiBody(
             0.0, housing_col, housing_vis, [*self.centre, HEIGHT / 2],
             b.getQuaternionFromEuler((0, 0, self.body_yaw)),
@@ -121,7 +111,7 @@ class CloseMicrowave(Task):
             linkJointTypes=[b.JOINT_REVOLUTE],
             linkJointAxis=[[0, 0, -1]],  # a positive angle swings the door out toward +x
         )
-        self.world.set_friction(body, 0.8)
+        w.set_friction(body, 0.8)
         b.changeDynamics(body, 0, jointLowerLimit=0.0, jointUpperLimit=np.radians(110.0))
         return body
 

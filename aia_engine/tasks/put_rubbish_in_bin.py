@@ -6,6 +6,7 @@ from itertools import combinations
 
 import numpy as np
 
+from aia_engine.sim.world import Part
 from aia_engine.tasks.base import CORRECT_TRAJECTORY, Command, Task, grasp_yaw, toward
 from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import WORKSPACE_CENTRE, WORKSPACE_HALF
@@ -46,8 +47,8 @@ class PutRubbishInBin(Task):
         lump = (0.010, 0.012, 0.007)
         self.rubbish = w.add_compound(
             [
-                ("box", RUBBISH_HALF, (0, 0, 0), RUBBISH_COLOUR),
-                ("box", lump, (0.004, -0.003, RUBBISH_HALF[2] + lump[2] - 0.002), LUMP_COLOUR),
+                Part("box", RUBBISH_HALF, (0, 0, 0), RUBBISH_COLOUR),
+                Part("box", lump, (0.004, -0.003, RUBBISH_HALF[2] + lump[2] - 0.002), LUMP_COLOUR),
             ],
             [*rubbish_xy, RUBBISH_HALF[2]], yaws[0], mass=0.05,
         )
@@ -61,11 +62,11 @@ class PutRubbishInBin(Task):
         mid, side = BIN_HEIGHT / 2, BIN_HALF - BIN_WALL / 2
         self.bin = w.add_compound(
             [
-                ("box", (BIN_INNER, BIN_INNER, BIN_WALL / 2), (0, 0, BIN_WALL / 2), BIN_COLOUR),
-                ("box", wall_x, (side, 0, mid), BIN_COLOUR),
-                ("box", wall_x, (-side, 0, mid), BIN_COLOUR),
-                ("box", wall_y, (0, side, mid), BIN_COLOUR),
-                ("box", wall_y, (0, -side, mid), BIN_COLOUR),
+                Part("box", (BIN_INNER, BIN_INNER, BIN_WALL / 2), (0, 0, BIN_WALL / 2), BIN_COLOUR),
+                Part("box", wall_x, (side, 0, mid), BIN_COLOUR),
+                Part("box", wall_x, (-side, 0, mid), BIN_COLOUR),
+                Part("box", wall_y, (0, side, mid), BIN_COLOUR),
+                Part("box", wall_y, (0, -side, mid), BIN_COLOUR),
             ],
             [*bin_xy, 0.0], yaws[1], mass=0.0,
         )

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from aia_engine.sim.panda import LOWER, UPPER
-from aia_engine.sim.world import World
-from aia_engine.tasks.base import CORRECT_TRAJECTORY, Command, Task, grasp_yaw, toward
+from aia_engine.sim.world import Part, World
+from aia_engine.tasks.base import (
+    CORRECT_TRAJECTORY, Command, Task, grasp_yaw, toward, wrist_safe_yaw,
+)
 from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
 
@@ -35,50 +36,20 @@ LIFT_Z = REST_Z + 0.12  # success: the grasped lid's centre above this height
 
 def _add_pan(world: World, xy: np.ndarray, yaw: float) -> int:
     """A static pan (fixed as if on a hob; a free one costs ~2 ms more a step): a bottom
-    disk, a ring of wall boxes each turned to face the centre, a handle along the pan's +x.
-
-    ``World.add_compound`` takes no per-part rotation, so the pan is built here directly.
-    """
-    b = world.bullet
+    disk, a ring of wall boxes each turned to face the centre, a handle along the pan's +x."""
     chord = 2 * PAN_RADIUS * np.tan(np.pi / WALL_SEGMENTS)
     ring = PAN_RADIUS - WALL_THICKNESS / 2
     wall_half_height = (PAN_HEIGHT - BOTTOM_THICKNESS) / 2
-    no_turn = (0.0, 0.0, 0.0, 1.0)
-    # (type, half extents, radius, length, position, orientation, colour)
-    parts = [(b.GEOM_CYLINDER, (0, 0, 0), PAN_RADIUS, BOTTOM_THICKNESS,
-              (0, 0, BOTTOM_THICKNESS / 2), no_turn, PAN_COLOUR)]
+    parts = [Part("cylinder", (PAN_RADIUS, BOTTOM_THICKNESS), (0, 0, BOTTOM_THICKNESS / 2),
+                  PAN_COLOUR)]
     wall_half = (WALL_THICKNESS / 2, chord / 2, wall_half_height)
     wall_z = BOTTOM_THICKNESS + wall_half_height
     for angle in 2 * np.pi * np.arange(WALL_SEGMENTS) / WALL_SEGMENTS:
         at = (ring * np.cos(angle), ring * np.sin(angle), wall_z)
-        turn = b.getQuaternionFromEuler((0, 0, angle))
-        parts.append((b.GEOM_BOX, wall_half, 0, 0, at, turn, PAN_COLOUR))
+        parts.append(Part("box", wall_half, at, PAN_COLOUR, yaw=angle))
     handle_at = (PAN_RADIUS + HANDLE_HALF[0] - 0.005, 0, PAN_HEIGHT - 0.012)
-    parts.append((b.GEOM_BOX, HANDLE_HALF, 0, 0, handle_at, no_turn, HANDLE_COLOUR))
-    types, halves, radii, lengths, frames, turns, colours = (list(c) for c in zip(*parts))
-    shape = dict(shapeTypes=types, halfExtents=halves, radii=radii, lengths=lengths)
-    col = b.createCollisionShapeArray(
-        **shape, collisionFramePositions=frames, collisionFrameOrientations=turns
-    )
-    vis = b.createVisualShapeArray(
-        **shape, visualFramePositions=frames, visualFrameOrientations=turns, rgbaColors=colours
-    )
-    pan = b.createMultiBody(0.0, col, vis, [*xy, 0.0], b.getQuaternionFromEuler((0, 0, yaw)))
-    world.set_friction(pan, 1.0)
-    return pan
-
-
-def wrist_safe_yaw(dyaw: float, wrist_angle: float, symmetry: float, margin: float = 0.3) -> float:
-    """The smallest yaw change equivalent to ``dyaw`` (modulo ``symmetry``) that keeps the
-    last arm joint away from its limits: IK tracks badly with that joint pinned.
-
-    Turning the hand by +dyaw about the world z axis turns the pointing-down wrist by -dyaw.
-    """
-    choices = sorted((dyaw + k * symmetry for k in range(-2, 3)), key=abs)
-    for choice in choices:
-        if LOWER[6] + margin <= wrist_angle - choice <= UPPER[6] - margin:
-            return choice
-    return dyaw
+    parts.append(Part("box", HANDLE_HALF, handle_at, HANDLE_COLOUR))
+    return world.add_compound(parts, [*xy, 0.0], yaw, mass=0.0)
 
 
 @register
@@ -94,8 +65,8 @@ class TakeLidOffSaucepan(Task):
         yaw = rng.uniform(-np.pi, np.pi)
         self.pan = _add_pan(w, xy, yaw)
         lid_parts = [
-            ("cylinder", (LID_RADIUS, LID_THICKNESS), (0, 0, 0), LID_COLOUR),
-            ("box", KNOB_HALF, (0, 0, KNOB_CENTRE_Z), KNOB_COLOUR),
+            Part("cylinder", (LID_RADIUS, LID_THICKNESS), (0, 0, 0), LID_COLOUR),
+            Part("box", KNOB_HALF, (0, 0, KNOB_CENTRE_Z), KNOB_COLOUR),
         ]
         self.lid = w.add_compound(lid_parts, [*xy, REST_Z], yaw, mass=0.15)
 

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from aia_engine.tasks.base import CORRECT_TRAJECTORY, Command, Task, grasp_yaw, toward
+from aia_engine.sim.world import OBJECT_FRICTION, Part
+from aia_engine.tasks.base import (
+    CORRECT_TRAJECTORY, Command, Task, grasp_yaw, toward, wrist_safe_yaw,
+)
 from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
-from aia_engine.tasks.take_lid_off_saucepan import wrist_safe_yaw
 
 WALL_HALF = (0.01, 0.15, 0.06)  # thickness, width, height (halves)
 WALL_COLOUR = (0.86, 0.83, 0.74, 1.0)
@@ -53,8 +55,8 @@ class UnplugCharger(Task):
         plate_x = -CHARGER_HALF[0] - PLATE_HALF[0]
         wall_x = plate_x - PLATE_HALF[0] - WALL_HALF[0]
         wall_parts = [
-            ("box", WALL_HALF, (wall_x, 0, WALL_HALF[2]), WALL_COLOUR),
-            ("box", PLATE_HALF, (plate_x, 0, SOCKET_Z), PLATE_COLOUR),
+            Part("box", WALL_HALF, (wall_x, 0, WALL_HALF[2]), WALL_COLOUR),
+            Part("box", PLATE_HALF, (plate_x, 0, SOCKET_Z), PLATE_COLOUR),
         ]
         self.wall = w.add_compound(wall_parts, [*xy, 0.0], yaw, mass=0.0)
         orn = b.getQuaternionFromEuler((0, 0, yaw))
@@ -70,15 +72,13 @@ class UnplugCharger(Task):
         wall, whose box has no socket holes to collide with."""
         b = self.world.bullet
         prong_x = -CHARGER_HALF[0] - PRONG_HALF[0]
-        col = b.createCollisionShape(b.GEOM_BOX, halfExtents=CHARGER_HALF)
-        vis = b.createVisualShapeArray(
-            shapeTypes=[b.GEOM_BOX] * 3,
-            halfExtents=[CHARGER_HALF, PRONG_HALF, PRONG_HALF],
-            rgbaColors=[CHARGER_COLOUR, PRONG_COLOUR, PRONG_COLOUR],
-            visualFramePositions=[[0, 0, 0], [prong_x, 0.006, 0], [prong_x, -0.006, 0]],
-        )
+        col, vis = self.world.shapes([
+            Part("box", CHARGER_HALF, (0, 0, 0), CHARGER_COLOUR),
+            Part("box", PRONG_HALF, (prong_x, 0.006, 0), PRONG_COLOUR, collide=False),
+            Part("box", PRONG_HALF, (prong_x, -0.006, 0), PRONG_COLOUR, collide=False),
+        ])
         charger = b.createMultiBody(0.05, col, vis, position.tolist(), orn)
-        self.world.set_friction(charger, 1.0)
+        self.world.set_friction(charger, OBJECT_FRICTION)
         return charger
 
     def after_step(self) -> None:
@@ -98,7 +98,7 @@ class UnplugCharger(Task):
         rot = np.asarray(b.getMatrixFromQuaternion(orn)).reshape(3, 3)
         return np.asarray(pos) + rot @ [GRASP_OFFSET, 0.0, 0.0]
 
-    def _yaw_error(self) -> float:
+    def _turn_to_plug(self) -> float:
         """The hand turn that puts the fingers either side of the plug (along the wall)."""
         robot = self.robot
         dyaw = grasp_yaw(robot.ee_yaw(), self.world.yaw(self.charger), np.pi)
@@ -132,7 +132,7 @@ class UnplugCharger(Task):
         if robot.gripper_opening() < 2 * CHARGER_HALF[1] - 0.004:
             # Closed but not holding: open and back off upward.
             return Command(toward(ee, [ee[0], ee[1], grasp[2] + HOVER]), 0.0, 1.0)
-        dyaw = self._yaw_error()
+        dyaw = self._turn_to_plug()
         xy_error = np.linalg.norm(ee[:2] - grasp[:2])
         if xy_error > 0.01 or abs(dyaw) > 0.05:
             # Turn and centre above the plug first; the hand clears the wall only when aligned.
