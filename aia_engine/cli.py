@@ -152,7 +152,7 @@ def cmd_bench_step(args: argparse.Namespace) -> int:
     rows = []
     table = Table(title=f"Median cost per control step, ms ({args.steps} steps per task)", title_justify="left")
     for col in ("task", "cameras", *PARTS, "total"):
-        table.add_column(col, justify="left" if col in ("task", "cameras") else "right")
+        table.add_column(col, justify="left" if col in ("task", "cameras") else "right", no_wrap=True)
     for task in tasks:
         for scene in (False, True):
             cost = measure_step_cost(task, steps=args.steps, scene_camera=scene, seed=args.seed)
@@ -185,7 +185,7 @@ def cmd_bench_oracle(args: argparse.Namespace) -> int:
         title_justify="left",
     )
     for col in ("task", "success", "perturbed success", "median length", "max length", "limit"):
-        table.add_column(col, justify="left" if col == "task" else "right")
+        table.add_column(col, justify="left" if col == "task" else "right", no_wrap=col == "task")
     for r in reports:
         table.add_row(
             r.task, f"{r.success_rate:.0%}", f"{r.perturbed_success_rate:.0%}",
@@ -194,6 +194,54 @@ def cmd_bench_oracle(args: argparse.Namespace) -> int:
     console.print(table)
     _write_json(args.json, {"episodes": args.episodes, "seed": args.seed, "results": [r.as_dict() for r in reports]})
     return 0
+
+
+def cmd_bench_policy(args: argparse.Namespace) -> int:
+    from aia_engine.bench.policy import measure_inference, measure_throughput
+
+    result = measure_throughput(batch_size=16, steps=150, repeats=args.repeats)
+    console.print(
+        f"training, batch 16x150, median of {args.repeats}: naive reference loop "
+        f"{result.naive_frames_per_s:.0f} frames/s, project {result.project_frames_per_s:.0f} "
+        f"frames/s, ratio {result.ratio:.2f}x"
+    )
+    inference = measure_inference()
+    console.print(
+        f"inference per control step (1 thread): median {inference['median_ms']:.2f} ms, "
+        f"p90 {inference['p90_ms']:.2f} ms over {inference['steps']} steps"
+    )
+    _write_json(args.json, {"training": result.as_dict(), "inference": inference})
+    return 0
+
+
+def cmd_bench_eval(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from aia_engine.bench.evaluation import measure_eval_scaling
+
+    with tempfile.TemporaryDirectory() as tmp:
+        checkpoint = Path(args.checkpoint) if args.checkpoint else _untrained_checkpoint(Path(tmp), args.task)
+        result = measure_eval_scaling(args.task, checkpoint, episodes=args.episodes)
+    one, two = result["runs"][1], result["runs"][2]
+    console.print(
+        f"{args.task}, {args.episodes} episodes: 1 worker {one['episodes_per_s']:.2f} episodes/s, "
+        f"2 workers {two['episodes_per_s']:.2f} episodes/s, speed-up {result['speedup']:.2f}x"
+    )
+    _write_json(args.json, result)
+    return 0
+
+
+def _untrained_checkpoint(directory: Path, task: str) -> Path:
+    import numpy as np
+
+    from aia_engine.policy.checkpoint import Checkpoint, save_checkpoint
+    from aia_engine.policy.network import ConvLSTMPolicy
+    from aia_engine.policy.normalise import Normaliser
+
+    identity = Normaliser(np.zeros(8, np.float32), np.full(8, 0.02, np.float32))
+    path = directory / "untrained.safetensors"
+    save_checkpoint(Checkpoint(ConvLSTMPolicy(), identity, identity, {"task": task}), path)
+    return path
 
 
 def cmd_show(args: argparse.Namespace) -> int:
@@ -425,6 +473,16 @@ def build_parser() -> argparse.ArgumentParser:
     step.add_argument("--seed", type=seed_int, default=0)
     step.add_argument("--json", help="also write the figures to this JSON file")
     step.set_defaults(func=cmd_bench_step)
+    pol = bench_sub.add_parser("policy", help="training throughput against a naive loop; inference time")
+    pol.add_argument("--repeats", type=positive_int, default=5)
+    pol.add_argument("--json", help="also write the figures to this JSON file")
+    pol.set_defaults(func=cmd_bench_policy)
+    bev = bench_sub.add_parser("eval", help="evaluation episodes/s with 1 and 2 workers")
+    bev.add_argument("--task", type=task_name, default="push_button")
+    bev.add_argument("--checkpoint", help="checkpoint to run (default: an untrained policy)")
+    bev.add_argument("--episodes", type=positive_int, default=8)
+    bev.add_argument("--json", help="also write the figures to this JSON file")
+    bev.set_defaults(func=cmd_bench_eval)
     oracle = bench_sub.add_parser("oracle", help="oracle success, plain and from perturbed states")
     oracle.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
     oracle.add_argument("--episodes", type=positive_int, default=50)
