@@ -244,6 +244,29 @@ def _untrained_checkpoint(directory: Path, task: str) -> Path:
     return path
 
 
+def cmd_bench_bc(args: argparse.Namespace) -> int:
+    import platformdirs
+
+    from aia_engine.bench.bc import DEMO_COUNTS, BCProtocol, run_cell, write_report
+
+    protocol = BCProtocol(updates=args.updates, eval_episodes=args.episodes, workers=args.workers, seed=args.seed)
+    out = Path(args.out)
+    work = Path(args.work) if args.work else Path(platformdirs.user_cache_dir("aia-studio")) / "bench-bc"
+    cells = []
+    for task in args.task or _all_tasks():
+        for n in args.demos or DEMO_COUNTS:
+            cells.append(run_cell(task, n, out / "bc", work, protocol, lambda m: console.print(m)))
+            write_report(cells, _paper_results(), out / "bc_baselines.md", protocol)
+    console.print(f"wrote {out / 'bc_baselines.md'}")
+    return 0
+
+
+def _paper_results() -> dict | None:
+    """The paper's figures from ../shared/reference, when this checkout sits beside it."""
+    path = Path(__file__).resolve().parents[2] / "shared" / "reference" / "paper_results.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
 def cmd_show(args: argparse.Namespace) -> int:
     """Watch the oracle perform tasks, wrist and scene views side by side."""
     import time
@@ -483,6 +506,16 @@ def build_parser() -> argparse.ArgumentParser:
     bev.add_argument("--episodes", type=positive_int, default=8)
     bev.add_argument("--json", help="also write the figures to this JSON file")
     bev.set_defaults(func=cmd_bench_eval)
+    bc = bench_sub.add_parser("bc", help="BC baselines with 10/20/100 demonstrations (resumable)")
+    bc.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
+    bc.add_argument("--demos", type=positive_int, action="append", help="demonstration counts (default 10, 20, 100)")
+    bc.add_argument("--updates", type=positive_int, default=500, help="gradient updates per cell")
+    bc.add_argument("--episodes", type=positive_int, default=50, help="evaluation episodes per cell")
+    bc.add_argument("--workers", type=positive_int, default=2)
+    bc.add_argument("--seed", type=seed_int, default=0)
+    bc.add_argument("--out", default="docs/results", help="where bc_baselines.md and bc/ cells go")
+    bc.add_argument("--work", help="demonstrations and checkpoints (default: the user cache)")
+    bc.set_defaults(func=cmd_bench_bc)
     oracle = bench_sub.add_parser("oracle", help="oracle success, plain and from perturbed states")
     oracle.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
     oracle.add_argument("--episodes", type=positive_int, default=50)
@@ -502,7 +535,7 @@ def main(argv: list[str] | None = None) -> int:
     except AiaError as exc:
         from rich.markup import escape
 
-        err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
+        err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         return 1
     except KeyboardInterrupt:
         err_console.print("interrupted")

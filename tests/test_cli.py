@@ -66,3 +66,29 @@ def test_out_that_is_a_file_is_refused(tmp_path, capsys):
     assert main(["demos", "--task", "push_button", "--n", "1", "--out", str(target)]) == 1
     assert "is not a directory" in capsys.readouterr().err
     assert target.read_text() == "keep me"
+
+
+def test_train_then_eval_from_the_command_line(tmp_path, capsys):
+    demos = tmp_path / "demos"
+    assert main(["demos", "--task", "push_button", "--n", "3", "--out", str(demos), "--no-scene"]) == 0
+    ck = tmp_path / "bc.safetensors"
+    assert main(["train", str(demos), "--out", str(ck), "--epochs", "1"]) == 0
+    assert ck.exists()
+    assert main(["eval", str(ck), "--episodes", "1", "--json", str(tmp_path / "e.json")]) == 0
+    assert "success" in capsys.readouterr().out
+    # The checkpoint knows its task: evaluating it on another is refused.
+    assert main(["eval", str(ck), "--task", "pick_and_lift", "--episodes", "1"]) == 1
+    assert "was trained on push_button" in capsys.readouterr().err
+
+
+def test_eval_refuses_a_file_that_is_not_a_checkpoint(tmp_path, capsys):
+    junk = tmp_path / "model.safetensors"
+    junk.write_bytes(b"\x80\x04not a checkpoint")
+    assert main(["eval", str(junk), "--task", "push_button"]) == 1
+    assert "not an aia checkpoint" in capsys.readouterr().err
+
+
+def test_train_on_a_directory_without_episodes(tmp_path, capsys):
+    assert main(["train", str(tmp_path), "--out", str(tmp_path / "x.safetensors")]) == 1
+    assert "holds no episode files" in capsys.readouterr().err
+    assert not (tmp_path / "x.safetensors").exists()
