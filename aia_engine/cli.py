@@ -231,6 +231,22 @@ def cmd_bench_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_retrain(args: argparse.Namespace) -> int:
+    from aia_engine.bench.retrain import measure_retrain
+
+    r = measure_retrain(args.task, short_epochs=args.epochs, long_factor=args.long_factor)
+    short, long = r["runs"]["short"], r["runs"]["long"]
+    console.print(
+        f"{r['task']}: fine-tuning on {r['episodes']['demos']} demonstrations + "
+        f"{r['episodes']['teaching']} new episodes ({r['frames']} frames): {short['epochs']} epochs in "
+        f"{short['seconds']:.0f} s, validation loss {short['val_loss']:.4f}; {long['epochs']} epochs in "
+        f"{long['seconds']:.0f} s, {long['val_loss']:.4f}; short/long {r['short_vs_long']:.3f} "
+        f"(before fine-tuning {r['val_loss_before']:.4f})"
+    )
+    _write_json(args.json, r)
+    return 0
+
+
 def _untrained_checkpoint(directory: Path, task: str) -> Path:
     import numpy as np
 
@@ -516,6 +532,12 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument("--out", default="docs/results", help="where bc_baselines.md and bc/ cells go")
     bc.add_argument("--work", help="demonstrations and checkpoints (default: the user cache)")
     bc.set_defaults(func=cmd_bench_bc)
+    rt = bench_sub.add_parser("retrain", help="fine-tuning time and loss between rounds")
+    rt.add_argument("--task", type=task_name, default="pick_and_lift")
+    rt.add_argument("--epochs", type=positive_int, default=15, help="epochs of the short schedule")
+    rt.add_argument("--long-factor", type=positive_int, default=5, help="the long schedule's multiple")
+    rt.add_argument("--json", help="also write the figures to this JSON file")
+    rt.set_defaults(func=cmd_bench_retrain)
     oracle = bench_sub.add_parser("oracle", help="oracle success, plain and from perturbed states")
     oracle.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
     oracle.add_argument("--episodes", type=positive_int, default=50)

@@ -1,0 +1,62 @@
+"""Retraining between rounds: fine-tune on 20 demonstrations + 10 new episodes, timed.
+
+The previous round's policy is BC on the 20 demonstrations. The 10 new episodes stand in for a
+round of teaching: the oracle taking over from perturbed states (recovery behaviour the
+demonstrations lack). The short schedule is what the studio runs between rounds; the long one
+(``long_factor`` times the epochs) says how much validation loss the short one leaves behind.
+Both start from the same checkpoint and are scored on the same held-out episodes.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from aia_engine.policy.checkpoint import clone_policy
+from aia_engine.policy.config import TrainConfig
+from aia_engine.policy.dataset import SequenceDataset
+from aia_engine.policy.fit import fit_policy
+from aia_engine.policy.train import evaluate_loss, train
+from aia_engine.tasks.env import TaskEnv
+from aia_engine.teach.demos import record_oracle_episode
+
+
+def record(task: str, seeds, perturb: bool) -> list:
+    env = TaskEnv(task)
+    rng = np.random.default_rng(0)
+    try:
+        return [
+            record_oracle_episode(env, s, perturb_steps=int(rng.integers(10, 41)) if perturb else 0)
+            for s in seeds
+        ]
+    finally:
+        env.close()
+
+
+def measure_retrain(task: str = "pick_and_lift", short_epochs: int = 15, long_factor: int = 5) -> dict:
+    demos = record(task, range(0, 20), perturb=False)
+    teaching = record(task, range(100, 110), perturb=True)
+    held_out = record(task, range(200, 203), perturb=False) + record(task, range(300, 303), perturb=True)
+
+    previous, _ = fit_policy(demos, TrainConfig(epochs=60, seed=0), val_fraction=0.0)
+    data = SequenceDataset(demos + teaching, proprio_norm=previous.proprio_norm, action_norm=previous.action_norm)
+    val = SequenceDataset(held_out, proprio_norm=previous.proprio_norm, action_norm=previous.action_norm)
+    before = evaluate_loss(previous.policy, val)
+
+    runs = {}
+    for name, epochs in (("short", short_epochs), ("long", short_epochs * long_factor)):
+        policy = clone_policy(previous.policy)
+        t0 = time.perf_counter()
+        report = train(policy, data, TrainConfig(epochs=epochs, seed=1))
+        seconds = time.perf_counter() - t0
+        runs[name] = {"epochs": epochs, "seconds": round(seconds, 1), "val_loss": evaluate_loss(policy, val),
+                      "frames_per_s": round(report.frames_per_second, 1)}
+    return {
+        "task": task,
+        "episodes": {"demos": len(demos), "teaching": len(teaching), "held_out": len(held_out)},
+        "frames": data.total_frames,
+        "val_loss_before": before,
+        "runs": runs,
+        "short_vs_long": runs["short"]["val_loss"] / runs["long"]["val_loss"],
+    }

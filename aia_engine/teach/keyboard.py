@@ -1,0 +1,56 @@
+"""The operator at the keyboard, as a teacher fed from a queue.
+
+Terminals send key presses but no key releases, so a motion key *latches* its motion for a
+short dead-man time (``deadman_s``); key repeat refreshes it, and once the key stops repeating
+the motion lapses: the robot never keeps moving on a stale key. Other events (take over,
+release, good, bad, abort) are delivered once, in order, never dropped.
+"""
+
+from __future__ import annotations
+
+import queue
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from aia_engine.tasks.env import TaskEnv
+from aia_engine.teach.events import Event, Move
+
+DEADMAN_S = 0.25  # longer than a typical key-repeat interval (~30-50 ms after the first ~250-500 ms)
+
+
+class KeyboardTeacher:
+    name = "keyboard"
+
+    def __init__(self, deadman_s: float = DEADMAN_S, clock: Callable[[], float] = time.monotonic) -> None:
+        self.deadman_s = deadman_s
+        self.clock = clock
+        self.inbox: queue.SimpleQueue[Event] = queue.SimpleQueue()
+        self.motion: Move | None = None
+        self.motion_until = 0.0
+
+    def push(self, event: Event) -> None:
+        """Thread-safe: called by whatever reads the keys."""
+        self.inbox.put(event)
+
+    def reset(self, env: TaskEnv, seed: int) -> None:
+        self.motion = None
+
+    def events(self, env: TaskEnv, agent_action: np.ndarray, in_control: bool) -> list[Event]:
+        now = self.clock()
+        out: list[Event] = []
+        while True:
+            try:
+                event = self.inbox.get_nowait()
+            except queue.Empty:
+                break
+            if isinstance(event, Move):
+                self.motion, self.motion_until = event, now + self.deadman_s
+            else:
+                out.append(event)
+        if self.motion is not None and now <= self.motion_until:
+            out.append(self.motion)
+        else:
+            self.motion = None
+        return out

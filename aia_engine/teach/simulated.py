@@ -1,0 +1,158 @@
+"""A scripted, human-like teacher built on the task's oracle (DESIGN §6).
+
+A person does not correct the instant a robot goes wrong. This teacher:
+
+1. **notices** an error only after the agent's proposed action has disagreed with the oracle's
+   for ``notice_steps`` consecutive steps (a step of disagreement is missed with probability
+   ``miss_probability``);
+2. **reacts** ``reaction_steps`` later by taking over (at 20 Hz, 6 steps = 300 ms);
+3. is in a **transition** for its first ``transition_steps`` in control: its command blends from
+   the motion the robot was making toward the oracle's, with Cartesian noise
+   (``command_noise``, relative to the oracle's step) — these are the steps that delay
+   compensation exists to drop;
+4. **releases** once it has held control ``min_hold_steps`` and the agent's proposals have
+   agreed with the oracle for ``agree_steps`` steps in a row, or after ``max_hold_steps``;
+5. marks the agent's steps **bad** from the moment it noticed the error until it takes over
+   (when ``label_bad``), so its labels lag exactly as its reactions do.
+
+Disagreement: the joint-space distance between the agent's and the oracle's joint deltas
+exceeds ``disagree_threshold`` times the oracle's step (plus a small floor), or the gripper
+commands differ. The teacher's own state (streaks, timers) is its memory of the episode; the
+oracle it consults stays stateless.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from aia_engine.tasks.env import TaskEnv
+from aia_engine.teach.events import Bad, Event, Release, TakeOver, move
+
+FLOOR = 0.01  # rad: below this a difference in joint deltas is noise, not an error
+
+
+@dataclass(frozen=True)
+class TeacherProfile:
+    name: str
+    description: str
+    notice_steps: int
+    reaction_steps: int
+    transition_steps: int
+    command_noise: float
+    agree_steps: int
+    min_hold_steps: int
+    max_hold_steps: int
+    miss_probability: float
+    disagree_threshold: float = 0.5
+    label_bad: bool = True
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+PROFILES = {
+    p.name: p
+    for p in (
+        TeacherProfile(
+            "expert", "quick to notice (2 steps) and react (150 ms), precise, holds until the "
+            "robot is clearly back on track",
+            notice_steps=2, reaction_steps=3, transition_steps=3, command_noise=0.05,
+            agree_steps=4, min_hold_steps=8, max_hold_steps=60, miss_probability=0.0,
+        ),
+        TeacherProfile(
+            "typical", "notices after 3 steps, reacts in 300 ms, some slack in the first "
+            "corrective steps",
+            notice_steps=3, reaction_steps=6, transition_steps=6, command_noise=0.15,
+            agree_steps=3, min_hold_steps=6, max_hold_steps=40, miss_probability=0.1,
+        ),
+        TeacherProfile(
+            "novice", "slow to notice (5 steps) and react (500 ms), noisy commands, lets go "
+            "early",
+            notice_steps=5, reaction_steps=10, transition_steps=10, command_noise=0.3,
+            agree_steps=2, min_hold_steps=4, max_hold_steps=25, miss_probability=0.3,
+        ),
+    )
+}
+
+
+class UnknownProfileError(KeyError):
+    def __init__(self, name: str) -> None:
+        super().__init__(name)
+        self.name = name
+
+    def __str__(self) -> str:
+        return f"unknown teacher profile {self.name!r}; valid profiles: {', '.join(PROFILES)}"
+
+
+def profile(name: str) -> TeacherProfile:
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise UnknownProfileError(name) from None
+
+
+def disagrees(agent: np.ndarray, oracle: np.ndarray, threshold: float) -> bool:
+    if (agent[7] >= 0) != (oracle[7] >= 0):
+        return True
+    gap = float(np.linalg.norm(agent[:7] - oracle[:7]))
+    return gap > FLOOR + threshold * float(np.linalg.norm(oracle[:7]))
+
+
+class SimulatedHuman:
+    """A seeded human-like teacher; ``corrects=False`` gives evaluative feedback only."""
+
+    def __init__(self, profile: TeacherProfile, corrects: bool = True) -> None:
+        self.profile = profile
+        self.corrects = corrects
+        self.name = f"simulated-{profile.name}"
+
+    def reset(self, env: TaskEnv, seed: int) -> None:
+        self.rng = np.random.default_rng([seed, 7])
+        self.streak = 0  # consecutive disagreeing steps seen
+        self.noticed_at: int | None = None
+        self.held = 0  # steps in control
+        self.agreeing = 0
+        self.t = 0
+        self.last_ee = env.robot.ee_position()
+
+    def events(self, env: TaskEnv, agent_action: np.ndarray, in_control: bool) -> list[Event]:
+        p = self.profile
+        oracle_action = env.oracle_action()
+        wrong = disagrees(agent_action, oracle_action, p.disagree_threshold)
+        ee = env.robot.ee_position()
+        recent_motion, self.last_ee = ee - self.last_ee, ee
+        self.t += 1
+        if in_control:
+            return self._correct(env, wrong, recent_motion)
+        if wrong and self.rng.random() >= p.miss_probability:
+            self.streak += 1
+        elif not wrong:
+            self.streak = 0
+            self.noticed_at = None
+        if self.noticed_at is None and self.streak >= p.notice_steps:
+            self.noticed_at = self.t
+        if self.noticed_at is None:
+            return []
+        out: list[Event] = [Bad()] if p.label_bad else []
+        if self.corrects and self.t - self.noticed_at >= p.reaction_steps:
+            self.held = 0
+            self.agreeing = 0
+            out = [TakeOver(), *self._correct(env, True, recent_motion)]
+        return out
+
+    def _correct(self, env: TaskEnv, agent_wrong: bool, recent_motion: np.ndarray) -> list[Event]:
+        p = self.profile
+        self.held += 1
+        self.agreeing = 0 if agent_wrong else self.agreeing + 1
+        if self.held > p.min_hold_steps and (self.agreeing >= p.agree_steps or self.held > p.max_hold_steps):
+            self.streak, self.noticed_at = 0, None
+            return [Release()]
+        command = env.task.oracle()
+        blend = min(1.0, self.held / max(1, p.transition_steps))
+        dpos = blend * np.asarray(command.dpos) + (1.0 - blend) * recent_motion
+        scale = float(np.linalg.norm(command.dpos)) + 1e-3
+        dpos = dpos + self.rng.normal(0.0, p.command_noise * scale, 3)
+        dyaw = blend * command.dyaw
+        return [move(dpos, dyaw, command.gripper)]
