@@ -15,8 +15,9 @@ from rich.console import Console
 
 from aia_engine.errors import AiaError
 
-console = Console()
-err_console = Console(stderr=True)
+# Piped output (files, logs, tests) gets room for the tables instead of Rich's 80 columns.
+console = Console(width=None if sys.stdout.isatty() else 132)
+err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 132)
 
 
 class CliError(AiaError):
@@ -65,6 +66,22 @@ def fraction(text: str) -> float:
     if not 0 <= value < 1:
         raise argparse.ArgumentTypeError(f"must be at least 0 and below 1, got {text!r}")
     return value
+
+
+def method_name(text: str) -> str:
+    from aia_engine.teach.methods import methods
+
+    if text not in methods():
+        raise argparse.ArgumentTypeError(f"unknown method {text!r}; valid methods: {', '.join(methods())}")
+    return text
+
+
+def teacher_name(text: str) -> str:
+    from aia_engine.teach.simulated import PROFILES
+
+    if text not in PROFILES:
+        raise argparse.ArgumentTypeError(f"unknown teacher profile {text!r}; valid profiles: {', '.join(PROFILES)}")
+    return text
 
 
 def task_name(text: str) -> str:
@@ -433,6 +450,166 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_methods(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from aia_engine.teach.methods import methods, short_variant
+
+    from rich import box
+
+    table = Table(title="Methods (a method is a configuration)", title_justify="left", box=box.SIMPLE_HEAD)
+    for col in ("method", "protocol", "trains on", "alpha", "delay", "standardise"):
+        table.add_column(col, no_wrap=True)
+    for m in methods().values():
+        trains = ["demos"]
+        if m.protocol != "none":
+            if m.use_agent_steps:
+                trains.append("good" if m.use_bad_labels else "agent")
+            if m.use_corrections and m.protocol != "evaluative":
+                trains.append("corr")
+        alpha = f"{m.alpha_value:g}" if m.alpha == "constant" else m.alpha.replace("correction_", "")
+        table.add_row(
+            m.name, m.protocol, "+".join(trains), alpha if m.use_corrections else "-",
+            str(m.delay_truncation), f"{short_variant(m.standardise)} {m.length}" if m.standardise else "-",
+        )
+    console.print(table)
+    for m in methods().values():
+        console.print(f"[bold]{m.name}[/]: {m.description}", highlight=False)
+    return 0
+
+
+def cmd_sessions(args: argparse.Namespace) -> int:
+    from rich.markup import escape
+    from rich.table import Table
+
+    from aia_engine.data.locations import sessions_dir
+    from aia_engine.data.session import Session, SessionError
+
+    root = sessions_dir(args.sessions_dir)
+    table = Table(title=f"Sessions in {escape(str(root))}", title_justify="left")
+    for col in ("session", "task", "method", "teacher", "rounds", "best success", "state"):
+        table.add_column(col)
+    for path in sorted(p for p in root.glob("*") if p.is_dir()) if root.is_dir() else []:
+        try:
+            session = Session.open(path)
+            state = session.state()
+        except (SessionError, AiaError) as exc:
+            table.add_row(escape(path.name), "", "", "", "", "", f"[red]unreadable: {escape(str(exc))}[/]")
+            continue
+        spec = session.spec
+        best = max((e["success_rate"] for e in state.evaluated.values()), default=None)
+        done = "finished" if state.finished else f"round {max(state.trained, default=-1) + 1} in progress"
+        table.add_row(
+            escape(path.name), spec.task, spec.method, escape(spec.teacher),
+            f"{len([r for r in state.evaluated if r > 0])}/{spec.rounds}",
+            f"{best:.0%}" if best is not None else "-", done,
+        )
+    console.print(table)
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    import time
+
+    from aia_engine.data.locations import sessions_dir
+    from aia_engine.data.session import Session, SessionSpec
+    from aia_engine.teach.methods import method
+    from aia_engine.teach.simulated import profile
+
+    m = method(args.method)
+    teacher_profile = profile(args.teacher)
+    spec = SessionSpec(
+        task=args.task, method=m.name, teacher=teacher_profile.name, rounds=args.rounds,
+        episodes_per_round=args.episodes_per_round, initial_demos=args.demos, seed=args.seed,
+        eval_episodes=args.eval_episodes, eval_workers=args.workers,
+        pretrain_updates=args.pretrain_updates, finetune_epochs=args.finetune_epochs,
+    )
+    path = Path(args.session) if args.session else sessions_dir(args.sessions_dir) / (
+        f"{time.strftime('%Y%m%d-%H%M%S')}-{spec.task}-{spec.method}-s{spec.seed}"
+    )
+    session = Session.create(path, spec, m.as_dict(), teacher_profile.as_dict())
+    console.print(f"session {path}")
+    return _drive(session)
+
+
+def cmd_resume(args: argparse.Namespace) -> int:
+    from aia_engine.data.session import Session
+
+    session = Session.open(Path(args.session))
+    console.print(f"resuming {args.session}")
+    return _drive(session)
+
+
+def _drive(session) -> int:
+    """Run a session headless with the simulated teacher named in it, printing each round."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from aia_engine.teach.loop import Progress as LoopProgress
+    from aia_engine.teach.loop import run_session
+    from aia_engine.teach.methods import method
+    from aia_engine.teach.simulated import SimulatedHuman, profile
+
+    spec = session.spec
+    m = method(spec.method)
+    teacher = SimulatedHuman(profile(spec.teacher), corrects=m.protocol != "evaluative")
+    columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+               TextColumn("{task.fields[note]}"), TimeElapsedColumn())
+    with Progress(*columns, console=err_console) as bars:
+        current: dict = {}
+
+        def bar(key, description, total):
+            if key not in current:
+                current[key] = bars.add_task(description, total=total, note="")
+            return current[key]
+
+        def on_episode(r, k, summary):
+            bars.update(bar(("teach", r), f"round {r} teaching", spec.episodes_per_round), completed=k + 1,
+                        note=f"last: {'success' if summary['success'] else 'failure'}, "
+                             f"{summary['interventions']} take-over(s)")
+
+        def on_epoch(r, epoch, loss, val):
+            total = spec.finetune_epochs if r > 0 else None
+            bars.update(bar(("train", r), f"round {r} training", total), completed=epoch,
+                        note=f"loss {loss:.4f}" + (f" val {val:.4f}" if val is not None else ""))
+
+        def on_eval(r, done):
+            bars.update(bar(("eval", r), f"round {r} evaluation", spec.eval_episodes), completed=done)
+
+        def on_round(r, summary):
+            bars.console.print(_round_table(session, r))
+
+        run_session(session, teacher, LoopProgress(
+            message=lambda text: bars.console.print(text, highlight=False),
+            episode_done=on_episode, train_epoch=on_epoch, eval_episode=on_eval, round_done=on_round,
+        ))
+    console.print(f"session {session.path} finished")
+    return 0
+
+
+def _round_table(session, round_: int):
+    from rich.table import Table
+
+    from aia_engine.teach.report import round_record
+
+    rec = round_record(session, round_)
+    table = Table(title=f"Round {round_}", title_justify="left", show_header=True)
+    table.add_column("measure")
+    table.add_column("value", justify="right")
+    lo, hi = rec["interval95"]
+    table.add_row("success", f"{rec['success_rate']:.0%} ({lo:.0%}-{hi:.0%}, {rec['eval_episodes']} episodes)")
+    for name, rate in zip(rec["stage_names"], rec["stage_rates"]):
+        table.add_row(f"  {name}", f"{rate:.0%}")
+    if round_ > 0:
+        c = rec["counts"]
+        table.add_row("N_pos / N_neg / N_cor", f"{c['n_pos']} / {c['n_neg']} / {c['n_cor']}")
+        table.add_row("F_cor", f"{rec['f_cor']:.3f}" if rec["f_cor"] is not None else "-")
+        table.add_row("alpha", f"{rec['alpha']:.2f}")
+        table.add_row("interventions per episode", f"{rec['interventions_per_episode']:.2f}")
+    table.add_row("retrain time", f"{rec['train_seconds']:.0f} s")
+    table.add_row("eval time", f"{rec['eval_seconds']:.0f} s")
+    return table
+
+
 # -- wiring --------------------------------------------------------------------------------
 
 
@@ -503,6 +680,33 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--workers", type=positive_int, default=1, help="parallel worker processes")
     ev.add_argument("--json", help="also write the report to this JSON file")
     ev.set_defaults(func=cmd_eval)
+
+    meth = sub.add_parser("methods", help="list the methods and what each sets")
+    meth.set_defaults(func=cmd_methods)
+
+    run = sub.add_parser("run", help="run a teaching session headless with a simulated teacher")
+    run.add_argument("--task", type=task_name, required=True)
+    run.add_argument("--method", type=method_name, required=True)
+    run.add_argument("--rounds", type=positive_int, default=3)
+    run.add_argument("--episodes-per-round", type=positive_int, default=10)
+    run.add_argument("--teacher", type=teacher_name, default="typical", help="simulated teacher profile")
+    run.add_argument("--seed", type=seed_int, default=0)
+    run.add_argument("--demos", type=positive_int, default=20, help="initial demonstrations")
+    run.add_argument("--eval-episodes", type=positive_int, default=50)
+    run.add_argument("--workers", type=positive_int, default=2, help="evaluation worker processes")
+    run.add_argument("--pretrain-updates", type=positive_int, default=500)
+    run.add_argument("--finetune-epochs", type=positive_int, default=15)
+    run.add_argument("--session", help="session directory (default: a new one under the sessions directory)")
+    run.add_argument("--sessions-dir", help="where sessions live (default: see `aia sessions`)")
+    run.set_defaults(func=cmd_run)
+
+    resume = sub.add_parser("resume", help="continue a stopped session")
+    resume.add_argument("session", help="session directory")
+    resume.set_defaults(func=cmd_resume)
+
+    sess = sub.add_parser("sessions", help="list sessions")
+    sess.add_argument("--sessions-dir", help="where sessions live (default: $AIA_SESSIONS_DIR, a checkout's sessions/, or the user data directory)")
+    sess.set_defaults(func=cmd_sessions)
 
     bench = sub.add_parser("bench", help="benchmarks")
     bench_sub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)

@@ -1,0 +1,206 @@
+"""The round loop (the paper's Fig. 1), resumable at any point from the session journal.
+
+demonstrations -> BC pre-training (round 0) -> evaluation -> for each round: K teaching
+episodes, each saved and journaled the moment it ends -> process, weight and aggregate
+everything so far -> fine-tune the previous round's policy -> evaluate -> next round.
+
+Every step is skipped when the journal says it was done, so a run killed at any moment and
+resumed finishes the same session without losing or repeating a journaled episode. Seeds are
+fixed by position (demonstration i, teaching episode k of round r), so an episode that was cut
+short is replayed on the same scene.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from aia_engine.data.atomic import write_bytes_atomic
+from aia_engine.data.episode import load_episode, save_episode
+from aia_engine.data.lock import SessionLock
+from aia_engine.data.seeds import teach_seed
+from aia_engine.data.session import Session
+from aia_engine.policy.actor import PolicyActor
+from aia_engine.policy.checkpoint import clone_policy, load_checkpoint, save_checkpoint
+from aia_engine.policy.config import TrainConfig
+from aia_engine.policy.evaluate import evaluate
+from aia_engine.policy.fit import fit_policy
+from aia_engine.tasks.env import TaskEnv
+from aia_engine.teach.demos import record_oracle_episode
+from aia_engine.teach.methods import method as method_named
+from aia_engine.teach.processing import FeedbackCounts, build_training_set
+from aia_engine.teach.rollout import StepRecord, run_teaching_episode
+from aia_engine.teach.teacher import Teacher
+
+DEMO_SEED_STRIDE = 10_000  # demonstration i of a session with seed S uses env seed S * 10000 + i
+
+
+@dataclass
+class Progress:
+    """Callbacks a front end may set; all optional."""
+
+    message: Callable[[str], None] = lambda text: None
+    episode_step: Callable[[StepRecord], None] | None = None
+    episode_done: Callable[[int, int, dict], None] = lambda round_, index, summary: None
+    train_epoch: Callable[[int, int, float, float | None], None] = lambda round_, epoch, loss, val: None
+    eval_episode: Callable[[int, int], None] = lambda round_, done: None
+    round_done: Callable[[int, dict], None] = lambda round_, record: None
+
+
+def demo_seed(session_seed: int, index: int) -> int:
+    return session_seed * DEMO_SEED_STRIDE + index
+
+
+def episode_summary(episode) -> dict:
+    counts = FeedbackCounts.of(episode)
+    return {
+        "seed": int(episode.seed),
+        "success": bool(episode.success),
+        "length": episode.length,
+        "stages": episode.stages_reached.astype(int).tolist(),
+        "interventions": int(episode.info.get("interventions", 0)),
+        **counts.as_dict(),
+    }
+
+
+def run_session(session: Session, teacher: Teacher, progress: Progress | None = None) -> None:
+    """Run (or resume) ``session`` to its end."""
+    progress = progress or Progress()
+    spec = session.spec
+    method = method_named(spec.method)
+    with SessionLock(session.path):
+        if session.journal.repair():
+            progress.message("cut a torn last line off the journal (an event that was never committed)")
+        state = session.state()
+        if state.finished:
+            progress.message("the session is already finished")
+            return
+        env = TaskEnv(spec.task)
+        try:
+            _demonstrations(session, env, state, progress)
+            if 0 not in state.trained:
+                _pretrain(session, progress)
+            if 0 not in state.evaluated:
+                _evaluate(session, 0, progress)
+            rounds = spec.rounds if method.protocol != "none" else 0
+            for r in range(1, rounds + 1):
+                state = session.state()
+                actor = PolicyActor(load_checkpoint(session.checkpoint_path(r - 1)))
+                for k in range(spec.episodes_per_round):
+                    if (r, k) in state.episodes:
+                        continue
+                    seed = teach_seed(spec.seed, (r - 1) * spec.episodes_per_round + k)
+                    episode = run_teaching_episode(
+                        env, actor, teacher, seed, method.protocol, on_step=progress.episode_step
+                    )
+                    episode.info["round"] = r
+                    path = session.episode_path(r, k)
+                    save_episode(episode, path)
+                    summary = episode_summary(episode)
+                    session.journal.append("episode_saved", round=r, index=k, file=str(path.relative_to(session.path)), **summary)
+                    progress.episode_done(r, k, summary)
+                if r not in session.state().trained:
+                    _finetune(session, r, method, progress)
+                if r not in session.state().evaluated:
+                    _evaluate(session, r, progress)
+            session.journal.append("finished")
+        finally:
+            env.close()
+
+
+def _demonstrations(session: Session, env: TaskEnv, state, progress: Progress) -> None:
+    spec = session.spec
+    for i in range(spec.initial_demos):
+        if i in state.demos:
+            continue
+        seed, attempt = demo_seed(spec.seed, i), 0
+        episode = record_oracle_episode(env, seed)
+        while not episode.success:  # an oracle failure is not a demonstration; take the next scene
+            attempt += 1
+            seed = demo_seed(spec.seed, i) + attempt * spec.initial_demos
+            episode = record_oracle_episode(env, seed)
+        path = session.demo_path(i)
+        save_episode(episode, path)
+        session.journal.append("demo_saved", index=i, file=str(path.relative_to(session.path)), seed=seed, length=episode.length)
+        progress.message(f"demonstration {i + 1}/{spec.initial_demos} recorded")
+
+
+def _load_demos(session: Session) -> list:
+    return [load_episode(session.demo_path(i)) for i in range(session.spec.initial_demos)]
+
+
+def _pretrain(session: Session, progress: Progress) -> None:
+    spec = session.spec
+    demos = _load_demos(session)
+    batches = max(1, int(np.ceil(len(demos) * 0.9 / TrainConfig().batch_size)))
+    epochs = max(1, int(np.ceil(spec.pretrain_updates / batches)))
+    config = TrainConfig(epochs=epochs, seed=spec.seed)
+    progress.message(f"pre-training on {len(demos)} demonstrations ({epochs} epochs)")
+    t0 = time.perf_counter()
+    checkpoint, report = fit_policy(
+        demos, config, val_fraction=0.1, progress=lambda e, loss, val: progress.train_epoch(0, e, loss, val),
+        info={"round": 0, "session": session.path.name},
+    )
+    path = session.checkpoint_path(0)
+    save_checkpoint(checkpoint, path)
+    session.journal.append(
+        "trained", round=0, checkpoint=str(path.relative_to(session.path)), seconds=round(time.perf_counter() - t0, 2),
+        epochs=epochs, train_loss=report.train_loss[-1], val_loss=report.val_loss[-1] if report.val_loss else None,
+    )
+
+
+def _finetune(session: Session, round_: int, method, progress: Progress) -> None:
+    spec = session.spec
+    previous = load_checkpoint(session.checkpoint_path(round_ - 1))
+    demos = _load_demos(session)
+    teaching = [
+        load_episode(session.episode_path(r, k))
+        for r in range(1, round_ + 1)
+        for k in range(spec.episodes_per_round)
+    ]
+    training = build_training_set(demos, teaching, method)
+    config = TrainConfig(epochs=spec.finetune_epochs, seed=spec.seed + round_)
+    progress.message(
+        f"round {round_}: fine-tuning on {len(training.episodes)} episodes, alpha {training.alpha:.2f}"
+    )
+    t0 = time.perf_counter()
+    checkpoint, report = fit_policy(
+        training.episodes, config, weights=training.weights, init=clone_policy(previous.policy),
+        norms=(previous.proprio_norm, previous.action_norm), val_fraction=0.1,
+        progress=lambda e, loss, val: progress.train_epoch(round_, e, loss, val),
+        info={"round": round_, "session": session.path.name},
+    )
+    path = session.checkpoint_path(round_)
+    save_checkpoint(checkpoint, path)
+    session.journal.append(
+        "trained", round=round_, checkpoint=str(path.relative_to(session.path)),
+        seconds=round(time.perf_counter() - t0, 2), epochs=config.epochs, alpha=training.alpha,
+        counts=training.counts.as_dict(), train_loss=report.train_loss[-1],
+        val_loss=report.val_loss[-1] if report.val_loss else None,
+    )
+
+
+def _evaluate(session: Session, round_: int, progress: Progress) -> None:
+    spec = session.spec
+    checkpoint = session.checkpoint_path(round_)
+    done = [0]
+
+    def tick(_):
+        done[0] += 1
+        progress.eval_episode(round_, done[0])
+
+    progress.message(f"round {round_}: evaluating on {spec.eval_episodes} held-out episodes")
+    report = evaluate(
+        spec.task, checkpoint, spec.eval_episodes, seed=spec.seed, workers=spec.eval_workers,
+        exclude_seeds=load_checkpoint(checkpoint).training_seeds, progress=tick,
+    )
+    record = report.as_dict()
+    path = session.eval_path(round_)
+    write_bytes_atomic(path, (json.dumps(record, indent=2) + "\n").encode())
+    summary = {k: record[k] for k in ("success_rate", "interval95", "stage_rates", "mean_length", "seconds")}
+    session.journal.append("evaluated", round=round_, file=str(path.relative_to(session.path)), **summary)
+    progress.round_done(round_, summary)
