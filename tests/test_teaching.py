@@ -1,0 +1,195 @@
+"""The teaching loop end to end: sessions are written, resumed after kills, and refuse misuse."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from aia_engine.aia import correction_segments
+from aia_engine.cli import main
+from aia_engine.data.episode import load_episode
+from aia_engine.data.journal import read_journal
+from aia_engine.data.labels import Feedback, Source
+from aia_engine.data.lock import SessionLock, SessionLockedError
+from aia_engine.data.session import Session, SessionError
+from aia_engine.tasks.env import TaskEnv
+from aia_engine.teach.methods import method, methods
+from aia_engine.teach.processing import build_training_set
+from aia_engine.teach.rollout import run_teaching_episode
+from aia_engine.teach.simulated import PROFILES, SimulatedHuman
+
+TINY = ["--task", "push_button", "--rounds", "1", "--episodes-per-round", "2", "--demos", "2",
+        "--eval-episodes", "2", "--workers", "1", "--pretrain-updates", "2", "--finetune-epochs", "1"]
+
+
+def check_session(path, rounds=1, per_round=2, demos=2):
+    session = Session.open(path)
+    state = session.state()
+    assert state.finished
+    assert sorted(state.demos) == list(range(demos))
+    assert sorted(state.episodes) == [(r, k) for r in range(1, rounds + 1) for k in range(per_round)]
+    assert sorted(state.trained) == sorted(state.evaluated) == list(range(rounds + 1))
+    events = read_journal(path / "journal.jsonl").events
+    saved = [(e["round"], e["index"]) for e in events if e["event"] == "episode_saved"]
+    assert len(saved) == len(set(saved)), "an episode was journaled twice"
+    for e in events:
+        if "file" in e:
+            assert (path / e["file"]).exists(), e["file"]
+    for (r, k), e in state.episodes.items():
+        ep = load_episode(path / e["file"], frames=False)
+        assert ep.seed == e["seed"] and ep.length == e["length"]
+    return session
+
+
+def test_tiny_headless_run_writes_a_valid_session(tmp_path):
+    path = tmp_path / "s"
+    assert main(["run", *TINY, "--method", "aia", "--session", str(path)]) == 0
+    session = check_session(path)
+    assert session.description["method"]["name"] == "aia"
+    assert json.loads((path / "evals" / "round_01.json").read_text())["episodes"] == 2
+    assert not (path / "lock").exists()
+
+
+class AlwaysWrong:
+    """An agent that always pushes the arm up and away: the teacher must step in."""
+
+    def reset(self):
+        pass
+
+    def act(self, obs):
+        return np.array([0.0, -0.05, 0.0, 0.05, 0.0, 0.0, 0.0, 1.0], np.float32)
+
+
+class OracleAgent:
+    def __init__(self, env):
+        self.env = env
+
+    def reset(self):
+        pass
+
+    def act(self, obs):
+        return self.env.oracle_action()
+
+
+def test_simulated_teacher_takes_over_when_the_agent_goes_wrong_and_releases_after():
+    env = TaskEnv("pick_and_lift")
+    teacher = SimulatedHuman(PROFILES["typical"])
+    ep = run_teaching_episode(env, AlwaysWrong(), teacher, seed=3)
+    p = PROFILES["typical"]
+    first_teacher = int(np.argmax(ep.source == Source.TEACHER))
+    assert ep.source[first_teacher] == Source.TEACHER
+    # It noticed after notice_steps and reacted reaction_steps later ...
+    assert first_teacher == p.notice_steps + p.reaction_steps - 1
+    # ... having marked the agent's steps bad from the moment it noticed.
+    assert (ep.feedback[p.notice_steps - 1 : first_teacher] == Feedback.BAD).all()
+    assert (ep.feedback[: p.notice_steps - 1] == Feedback.GOOD).all()
+    # The agent never agrees, so the teacher holds until its limit, then releases.
+    teacher_run = np.flatnonzero(ep.source[first_teacher:] != Source.TEACHER)
+    assert len(teacher_run) and teacher_run[0] == p.max_hold_steps  # it held exactly that long
+    # With an agent that does the right thing, nobody takes over.
+    calm = run_teaching_episode(env, OracleAgent(env), SimulatedHuman(PROFILES["typical"]), seed=3)
+    assert calm.success and (calm.source == Source.AGENT).all() and (calm.feedback == Feedback.GOOD).all()
+    env.close()
+
+
+def test_method_weights_follow_the_paper_and_ceil(tmp_path):
+    env = TaskEnv("pick_and_lift")
+    ep = run_teaching_episode(env, AlwaysWrong(), SimulatedHuman(PROFILES["expert"]), seed=1)
+    env.close()
+    fb, src = ep.feedback, ep.source
+    ceil = build_training_set([], [ep], method("ceil"))
+    w = ceil.weights[0]
+    assert (w[fb == Feedback.BAD] == 0).all() and (w[fb == Feedback.GOOD] == 1).all()
+    assert ceil.counts.n_cor >= 10 and ceil.alpha == pytest.approx((ceil.counts.n_pos + ceil.counts.n_neg) / ceil.counts.n_cor)
+    assert np.allclose(w[fb == Feedback.CORRECTION], ceil.alpha)
+    hg = build_training_set([], [ep], method("hg_dagger")).weights[0]
+    assert (hg[src == Source.AGENT] == 0).all() and (hg[fb == Feedback.CORRECTION] == 1).all()
+    aia = build_training_set([], [ep], method("aia"))
+    assert aia.episodes[0].length == 150 and len(aia.weights[0]) == 150
+    assert aia.alpha == 0.8  # F_cor >= 0.3 with an agent that is always wrong
+    # Delay compensation on the recorded time line: the first 10 steps of each correction
+    # segment weigh nothing, the rest alpha.
+    delayed = replace(method("ceil"), delay_truncation=10)
+    w10 = build_training_set([], [ep], delayed).weights[0]
+    for start, end in correction_segments(fb):
+        assert (w10[start : min(start + 10, end)] == 0).all()
+        assert np.allclose(w10[start + 10 : end], ceil.alpha)
+    # IWR: all corrections together weigh as much as every other step.
+    iwr = build_training_set([], [ep], method("iwr"))
+    wi = iwr.weights[0]
+    assert wi[fb == Feedback.CORRECTION].sum() == pytest.approx(wi[src == Source.AGENT].sum(), rel=1e-5)
+    assert {"bc", "eva", "iwr", "hg_dagger", "ceil", "aia"} <= set(methods())
+
+
+def run_cli(*args, **kwargs):
+    return subprocess.Popen([sys.executable, "-m", "aia_engine.cli", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, **kwargs)
+
+
+def test_sigkill_at_random_moments_then_resume_loses_and_repeats_nothing(tmp_path):
+    path = tmp_path / "s"
+    rng = random.Random(1234)
+    proc = run_cli("run", *TINY, "--method", "ceil", "--session", str(path))
+    kills = 0
+    while kills < 10:
+        time.sleep(rng.uniform(0.3, 2.5))
+        if proc.poll() is not None:
+            break
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        kills += 1
+        proc = run_cli("resume", str(path))
+    assert proc.wait(timeout=300) == 0, proc.stderr.read()
+    check_session(path)
+    assert kills >= 3
+
+
+def test_a_second_writer_is_refused_naming_the_holder(tmp_path):
+    path = tmp_path / "s"
+    assert main(["run", *TINY, "--method", "bc", "--session", str(path)]) == 0
+    with SessionLock(path):
+        with pytest.raises(SessionLockedError, match=f"process {os.getpid()}"):
+            SessionLock(path).acquire()
+
+
+def test_a_stale_lock_from_a_dead_process_is_taken_over(tmp_path):
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    (tmp_path / "lock").write_text(json.dumps({"pid": int(dead.stdout), "host": os.uname().nodename, "started": 0}))
+    with SessionLock(tmp_path) as lock:
+        assert lock.held
+
+
+@pytest.mark.parametrize("flags, problem", [
+    (["--method", "magic"], "unknown method 'magic'"),
+    (["--method", "aia", "--teacher", "genius"], "unknown teacher profile 'genius'"),
+])
+def test_unknown_names_exit_2(capsys, flags, problem, tmp_path):
+    with pytest.raises(SystemExit) as info:
+        main(["run", "--task", "push_button", *flags, "--session", str(tmp_path / "s")])
+    assert info.value.code == 2 and problem in capsys.readouterr().err
+
+
+def test_resume_refuses_what_is_not_a_session(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("hello")
+    assert main(["resume", str(tmp_path)]) == 1
+    assert "is not a session directory" in capsys.readouterr().err
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+def test_resume_refuses_an_incompatible_version(tmp_path, capsys):
+    path = tmp_path / "s"
+    assert main(["run", *TINY, "--method", "bc", "--session", str(path)]) == 0
+    description = json.loads((path / "session.json").read_text())
+    description["schema"] = 99
+    (path / "session.json").write_text(json.dumps(description))
+    before = (path / "journal.jsonl").read_bytes()
+    assert main(["resume", str(path)]) == 1
+    assert "schema 99" in capsys.readouterr().err
+    assert (path / "journal.jsonl").read_bytes() == before
