@@ -25,6 +25,8 @@ from aia_engine.tasks.env import TaskEnv
 from aia_engine.teach.demos import record_oracle_episode
 
 DEMO_COUNTS = (10, 20, 100)
+VALIDATION_DEMOS = 4  # extra demonstrations on their own seeds, only for the validation loss
+VALIDATION_SEED = 900_000
 PAPER_COLUMNS = {10: "bc_10", 20: "bc_20", 100: "bc_100"}
 
 
@@ -37,13 +39,13 @@ class BCProtocol:
     seed: int = 0
 
 
-def ensure_demos(task: str, n: int, directory: Path, log: Callable[[str], None]) -> list:
+def ensure_demos(task: str, n: int, directory: Path, log: Callable[[str], None], first_seed: int = 0) -> list:
     """The first ``n`` successful oracle demonstrations of ``task`` (recorded once, then reused)."""
     directory.mkdir(parents=True, exist_ok=True)
     files = episode_files(directory)
     if len(files) < n:
         env = TaskEnv(task)
-        seed = int(load_episode(files[-1], frames=False).seed) + 1 if files else 0
+        seed = int(load_episode(files[-1], frames=False).seed) + 1 if files else first_seed
         index = len(files)
         try:
             while index < n:
@@ -67,11 +69,12 @@ def run_cell(
     if cell_path.exists():
         return json.loads(cell_path.read_text())
     episodes = ensure_demos(task, n, work / "demos" / task, log)
+    validation = ensure_demos(task, VALIDATION_DEMOS, work / "validation" / task, log, first_seed=VALIDATION_SEED)
     frames_per_epoch = sum(ep.length for ep in episodes)
-    batches_per_epoch = int(np.ceil(len(episodes) * 0.9 / protocol.batch_size))
-    epochs = max(1, int(np.ceil(protocol.updates / max(1, batches_per_epoch))))
+    batches_per_epoch = int(np.ceil(len(episodes) / protocol.batch_size))
+    epochs = max(1, int(np.ceil(protocol.updates / batches_per_epoch)))
     config = TrainConfig(epochs=epochs, batch_size=protocol.batch_size, seed=protocol.seed)
-    checkpoint, report = fit_policy(episodes, config, val_fraction=0.1)
+    checkpoint, report = fit_policy(episodes, config, val_episodes=validation)
     ck_path = work / "checkpoints" / f"{task}-bc{n}.safetensors"
     ck_path.parent.mkdir(parents=True, exist_ok=True)
     save_checkpoint(checkpoint, ck_path)

@@ -52,28 +52,30 @@ def fit_policy(
     val_fraction: float = 0.1,
     progress: Callable[[int, float, float | None], None] | None = None,
     info: dict | None = None,
+    val_episodes: Sequence[Episode] | None = None,
 ) -> tuple[Checkpoint, TrainReport]:
     """Train a policy (fine-tuning ``init`` when given) and wrap it as a checkpoint.
 
-    Fine-tuning keeps the earlier normalisation (``norms``): the network's inputs and outputs
-    must mean what they meant when it was trained.
+    Validation uses ``val_episodes`` when given (all of ``episodes`` then train), else holds out
+    ``val_fraction`` of ``episodes``. Fine-tuning keeps the earlier normalisation (``norms``):
+    the network's inputs and outputs must mean what they meant when it was trained.
     """
     weights = list(weights) if weights is not None else [np.ones(ep.length, np.float32) for ep in episodes]
-    train_idx, val_idx = split_validation(len(episodes), val_fraction, config.seed)
+    if val_episodes is not None:
+        train_idx, val_idx = list(range(len(episodes))), []
+    else:
+        train_idx, val_idx = split_validation(len(episodes), val_fraction, config.seed)
     proprio_norm, action_norm = norms if norms else (None, None)
     data = SequenceDataset(
         [episodes[i] for i in train_idx], [weights[i] for i in train_idx], proprio_norm, action_norm
     )
-    val = None
-    if val_idx:
-        val = SequenceDataset(
-            [episodes[i] for i in val_idx], [weights[i] for i in val_idx], data.proprio_norm, data.action_norm
-        )
+    held = list(val_episodes) if val_episodes is not None else [episodes[i] for i in val_idx]
+    val = SequenceDataset(held, proprio_norm=data.proprio_norm, action_norm=data.action_norm) if held else None
     policy = init if init is not None else ConvLSTMPolicy()
     report = train(policy, data, config, val, progress)
     meta = {
         "task": episodes[0].task,
-        "training_seeds": sorted({int(ep.seed) for ep in episodes}),
+        "training_seeds": sorted({int(episodes[i].seed) for i in train_idx}),
         "episodes": len(episodes),
         "train": config.as_dict(),
         "report": report.as_dict(),

@@ -136,13 +136,13 @@ def _load_demos(session: Session) -> list:
 def _pretrain(session: Session, progress: Progress) -> None:
     spec = session.spec
     demos = _load_demos(session)
-    batches = max(1, int(np.ceil(len(demos) * 0.9 / TrainConfig().batch_size)))
+    batches = max(1, int(np.ceil(len(demos) / TrainConfig().batch_size)))
     epochs = max(1, int(np.ceil(spec.pretrain_updates / batches)))
     config = TrainConfig(epochs=epochs, seed=spec.seed)
     progress.message(f"pre-training on {len(demos)} demonstrations ({epochs} epochs)")
     t0 = time.perf_counter()
     checkpoint, report = fit_policy(
-        demos, config, val_fraction=0.1, progress=lambda e, loss, val: progress.train_epoch(0, e, loss, val),
+        demos, config, val_fraction=0.0, progress=lambda e, loss, val: progress.train_epoch(0, e, loss, val),
         info={"round": 0, "session": session.path.name},
     )
     path = session.checkpoint_path(0)
@@ -170,7 +170,7 @@ def _finetune(session: Session, round_: int, method, progress: Progress) -> None
     t0 = time.perf_counter()
     checkpoint, report = fit_policy(
         training.episodes, config, weights=training.weights, init=clone_policy(previous.policy),
-        norms=(previous.proprio_norm, previous.action_norm), val_fraction=0.1,
+        norms=(previous.proprio_norm, previous.action_norm), val_fraction=0.0,
         progress=lambda e, loss, val: progress.train_epoch(round_, e, loss, val),
         info={"round": round_, "session": session.path.name},
     )
