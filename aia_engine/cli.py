@@ -540,6 +540,13 @@ def cmd_resume(args: argparse.Namespace) -> int:
     return _drive(session)
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from aia_engine.data.export import export_command
+
+    console.print(export_command(args.session, args.format, args.out), markup=False, highlight=False)
+    return 0
+
+
 def _drive(session) -> int:
     """Run a session headless with the simulated teacher named in it, printing each round."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -707,6 +714,14 @@ def build_parser() -> argparse.ArgumentParser:
     sess = sub.add_parser("sessions", help="list sessions")
     sess.add_argument("--sessions-dir", help="where sessions live (default: $AIA_SESSIONS_DIR, a checkout's sessions/, or the user data directory)")
     sess.set_defaults(func=cmd_sessions)
+
+    from aia_engine.data.export import FORMATS
+
+    exp = sub.add_parser("export", help="write a session's summary as Markdown, HTML, JSON or CSV")
+    exp.add_argument("session", help="session directory")
+    exp.add_argument("--format", default="md", choices=FORMATS, help="md | html | json | csv (default md)")
+    exp.add_argument("--out", help="file, or an existing directory (default SESSION/export/summary.FORMAT)")
+    exp.set_defaults(func=cmd_export)
 
     bench = sub.add_parser("bench", help="benchmarks")
     bench_sub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)

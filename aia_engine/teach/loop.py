@@ -41,9 +41,17 @@ DEMO_SEED_STRIDE = 10_000  # demonstration i of a session with seed S uses env s
 
 @dataclass
 class Progress:
-    """Callbacks a front end may set; all optional."""
+    """Callbacks a front end may set; all optional.
+
+    ``phase(name, round, total)`` announces a part of the session: ``demos`` (total
+    demonstrations), ``training`` (epochs), ``evaluating`` (episodes), ``teaching`` (episodes).
+    A callback that raises stops the session there; the journal keeps everything saved so far,
+    so a later resume carries on.
+    """
 
     message: Callable[[str], None] = lambda text: None
+    phase: Callable[[str, int, int], None] = lambda name, round_, total: None
+    episode_start: Callable[[int, int], None] = lambda round_, index: None
     episode_step: Callable[[StepRecord], None] | None = None
     episode_done: Callable[[int, int, dict], None] = lambda round_, index, summary: None
     train_epoch: Callable[[int, int, float, float | None], None] = lambda round_, epoch, loss, val: None
@@ -67,8 +75,14 @@ def episode_summary(episode) -> dict:
     }
 
 
-def run_session(session: Session, teacher: Teacher, progress: Progress | None = None) -> None:
-    """Run (or resume) ``session`` to its end."""
+def run_session(
+    session: Session, teacher: Teacher, progress: Progress | None = None, scene_camera: bool = False
+) -> None:
+    """Run (or resume) ``session`` to its end.
+
+    ``scene_camera`` renders the scene view during teaching episodes (an operator needs it to
+    steer); demonstrations are recorded without it either way, so their files do not change.
+    """
     progress = progress or Progress()
     spec = session.spec
     method = method_named(spec.method)
@@ -79,8 +93,10 @@ def run_session(session: Session, teacher: Teacher, progress: Progress | None = 
         if state.finished:
             progress.message("the session is already finished")
             return
-        env = TaskEnv(spec.task)
+        env = teach_env = TaskEnv(spec.task)
         try:
+            if scene_camera:
+                teach_env = TaskEnv(spec.task, scene_camera=True)
             _demonstrations(session, env, state, progress)
             if 0 not in state.trained:
                 _pretrain(session, progress)
@@ -90,12 +106,14 @@ def run_session(session: Session, teacher: Teacher, progress: Progress | None = 
             for r in range(1, rounds + 1):
                 state = session.state()
                 actor = PolicyActor(load_checkpoint(session.checkpoint_path(r - 1)))
+                progress.phase("teaching", r, spec.episodes_per_round)
                 for k in range(spec.episodes_per_round):
                     if (r, k) in state.episodes:
                         continue
                     seed = teach_seed(spec.seed, (r - 1) * spec.episodes_per_round + k)
+                    progress.episode_start(r, k)
                     episode = run_teaching_episode(
-                        env, actor, teacher, seed, method.protocol, on_step=progress.episode_step
+                        teach_env, actor, teacher, seed, method.protocol, on_step=progress.episode_step
                     )
                     episode.info["round"] = r
                     path = session.episode_path(r, k)
@@ -110,10 +128,14 @@ def run_session(session: Session, teacher: Teacher, progress: Progress | None = 
             session.journal.append("finished")
         finally:
             env.close()
+            if teach_env is not env:
+                teach_env.close()
 
 
 def _demonstrations(session: Session, env: TaskEnv, state, progress: Progress) -> None:
     spec = session.spec
+    if len(state.demos) < spec.initial_demos:
+        progress.phase("demos", 0, spec.initial_demos)
     for i in range(spec.initial_demos):
         if i in state.demos:
             continue
@@ -140,6 +162,7 @@ def _pretrain(session: Session, progress: Progress) -> None:
     epochs = max(1, int(np.ceil(spec.pretrain_updates / batches)))
     config = TrainConfig(epochs=epochs, seed=spec.seed)
     progress.message(f"pre-training on {len(demos)} demonstrations ({epochs} epochs)")
+    progress.phase("training", 0, epochs)
     t0 = time.perf_counter()
     checkpoint, report = fit_policy(
         demos, config, val_fraction=0.0, progress=lambda e, loss, val: progress.train_epoch(0, e, loss, val),
@@ -167,6 +190,7 @@ def _finetune(session: Session, round_: int, method, progress: Progress) -> None
     progress.message(
         f"round {round_}: fine-tuning on {len(training.episodes)} episodes, alpha {training.alpha:.2f}"
     )
+    progress.phase("training", round_, config.epochs)
     t0 = time.perf_counter()
     checkpoint, report = fit_policy(
         training.episodes, config, weights=training.weights, init=clone_policy(previous.policy),
@@ -194,6 +218,7 @@ def _evaluate(session: Session, round_: int, progress: Progress) -> None:
         progress.eval_episode(round_, done[0])
 
     progress.message(f"round {round_}: evaluating on {spec.eval_episodes} held-out episodes")
+    progress.phase("evaluating", round_, spec.eval_episodes)
     report = evaluate(
         spec.task, checkpoint, spec.eval_episodes, seed=spec.seed, workers=spec.eval_workers,
         exclude_seeds=load_checkpoint(checkpoint).training_seeds, progress=tick,

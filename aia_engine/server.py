@@ -1,0 +1,605 @@
+"""The engine process (DESIGN §2): one teaching session, streamed to one terminal app.
+
+    python -m aia_engine.server --socket PATH --task TASK --method METHOD [options]
+    python -m aia_engine.server --socket PATH --resume SESSION
+
+The app makes a private directory (mode 0700) and names a socket path inside it; the engine
+listens there (socket mode 0600), takes exactly one client, says ``hello``, then runs the session:
+status and control-timeline events go out in order, the wrist and scene views latest-wins.
+Commands steer the keyboard teacher, pause, slow down or stop the session. With the keyboard
+teacher (and with ``--pace``) the engine paces itself at the control rate divided by the speed
+factor; a scripted teacher otherwise runs flat out. A stop is safe at any step boundary: the
+journal keeps everything saved, and a resume carries on from there.
+
+Exit status: 0 finished or stopped (quit, the app went away), 1 the session failed (the app got
+an ``error``), 2 bad usage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import socket
+import stat
+import sys
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+from aia_engine.errors import AiaError
+from aia_engine.protocol import PROTOCOL_VERSION, Frame, MessageReader, MessageWriter, ProtocolError
+from aia_engine.teach.events import Abort, Bad, Good, Move, Release, TakeOver
+
+KEYBOARD = "keyboard"
+SPEED_RANGE = (0.05, 1.0)  # slow motion only: 1.0 is real time
+ACCEPT_TIMEOUT_S = 60.0
+
+
+class EngineSetupError(AiaError):
+    pass
+
+
+class SessionStopped(Exception):
+    """Raised from a progress callback to end the session at a safe point."""
+
+
+@dataclass(frozen=True)
+class NewSession:
+    """A session the engine creates: the options of `aia run`, plus the keyboard teacher."""
+
+    task: str
+    method: str
+    teacher: str = KEYBOARD  # "keyboard" or a simulated profile name
+    rounds: int = 3
+    episodes_per_round: int = 10
+    seed: int = 0
+    demos: int = 20
+    eval_episodes: int = 50
+    workers: int = 2
+    pretrain_updates: int = 500
+    finetune_epochs: int = 15
+    session: str | None = None  # directory (default: a new one under sessions_dir)
+    sessions_dir: str | None = None
+
+    def create(self):
+        from aia_engine.data.locations import sessions_dir
+        from aia_engine.data.session import Session, SessionSpec
+        from aia_engine.teach.keyboard import DEADMAN_S
+        from aia_engine.teach.methods import method
+        from aia_engine.teach.simulated import profile
+
+        m = method(self.method)
+        if self.teacher == KEYBOARD:
+            teacher_config = {"name": KEYBOARD, "deadman_s": DEADMAN_S}
+        else:
+            teacher_config = profile(self.teacher).as_dict()
+        spec = SessionSpec(
+            task=self.task, method=m.name, teacher=self.teacher, rounds=self.rounds,
+            episodes_per_round=self.episodes_per_round, initial_demos=self.demos, seed=self.seed,
+            eval_episodes=self.eval_episodes, eval_workers=self.workers,
+            pretrain_updates=self.pretrain_updates, finetune_epochs=self.finetune_epochs,
+        )
+        path = Path(self.session) if self.session else sessions_dir(self.sessions_dir) / (
+            f"{time.strftime('%Y%m%d-%H%M%S')}-{spec.task}-{spec.method}-s{spec.seed}"
+        )
+        return Session.create(path, spec, m.as_dict(), teacher_config)
+
+
+def listen(socket_path: Path) -> socket.socket:
+    """Listen on ``socket_path``, which must lie in a directory only this user can enter."""
+    directory = socket_path.parent
+    try:
+        info = directory.stat()
+    except FileNotFoundError:
+        raise EngineSetupError(f"socket directory {directory} does not exist") from None
+    if info.st_uid != os.getuid() or stat.S_IMODE(info.st_mode) != 0o700:
+        raise EngineSetupError(
+            f"socket directory {directory} must be owned by you with mode 0700 "
+            f"(it has mode {stat.S_IMODE(info.st_mode):o}); make one with tempfile.mkdtemp()"
+        )
+    server = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    server.bind(str(socket_path))
+    os.chmod(socket_path, 0o600)
+    server.listen(1)
+    return server
+
+
+def serve(
+    socket_path: str | Path,
+    *,
+    new: NewSession | None = None,
+    resume: str | Path | None = None,
+    pace: bool = False,
+    speed: float = 1.0,
+    scene_camera: bool = True,
+    accept_timeout: float = ACCEPT_TIMEOUT_S,
+) -> int:
+    """Run one session (``new`` or ``resume``) for one client; returns the exit status."""
+    if (new is None) == (resume is None):
+        raise ValueError("give exactly one of new= or resume=")
+    socket_path = Path(socket_path)
+    server = listen(socket_path)
+    try:
+        _preload()  # the heavy imports, while the app connects
+        server.settimeout(accept_timeout)
+        try:
+            conn, _ = server.accept()
+        except TimeoutError:
+            raise EngineSetupError(f"no app connected within {accept_timeout:.0f} s") from None
+        server.close()  # exactly one client
+        conn.settimeout(None)
+        engine = Engine(conn, pace=pace, speed=speed, scene_camera=scene_camera)
+        return engine.run(new.create if new else lambda: _open(resume))
+    finally:
+        server.close()
+        socket_path.unlink(missing_ok=True)
+
+
+def _preload() -> None:
+    import aia_engine.teach.loop  # noqa: F401  (torch, pybullet)
+
+
+def _open(path):
+    from aia_engine.data.session import Session
+
+    return Session.open(Path(path))
+
+
+class Engine:
+    """One session on one connection: progress callbacks send, a reader thread takes commands.
+
+    The session runs in the calling thread; the command reader only sets flags (pause, speed,
+    stop) under ``cond`` and feeds the keyboard operator, so the session thread alone touches
+    the simulator and decides, between steps, when to go on.
+    """
+
+    def __init__(self, conn: socket.socket, pace: bool, speed: float, scene_camera: bool) -> None:
+        self.conn = conn
+        self.writer = MessageWriter(conn)
+        self.pace = pace
+        self.scene_camera = scene_camera
+        self.speed = _check_speed(speed)
+        self.paused = False
+        self.stop_reason: str | None = None
+        self.cond = threading.Condition()
+        self.operator = None  # the KeyboardOperator when the teacher is the keyboard
+        self.episode: EpisodeView | None = None
+        self.phase = {"phase": "starting", "round": 0, "total": 0}
+        self.next_tick = 0.0
+        self.session = None
+
+    # -- the session -----------------------------------------------------------------------
+
+    def run(self, open_session) -> int:
+        """Open the session and run it to its end or to a stop; returns the exit status."""
+        try:
+            self._run(open_session)
+        except SessionStopped:
+            _log_line(f"stopped: {self.stop_reason}")
+            return self._finished(complete=False, reason=self.stop_reason)
+        except AiaError as exc:
+            return self._fail(str(exc))
+        except Exception as exc:
+            traceback.print_exc()
+            return self._fail(f"engine failure: {type(exc).__name__}: {exc}")
+        else:
+            _log_line(f"session {self.session.path} finished")
+            return self._finished(complete=True, reason="finished")
+        finally:
+            self.writer.close()  # sends what is queued first
+            self.conn.close()
+
+    def _run(self, open_session) -> None:
+        from aia_engine.sim.world import CONTROL_HZ
+        from aia_engine.teach.loop import run_session
+
+        self.session = open_session()
+        teacher = self._teacher(self.session)
+        self.pace = self.pace or self.operator is not None
+        self.control_hz = CONTROL_HZ
+        self._hello(self.session)
+        # Commands wait in the socket until now, so nothing goes out before the hello.
+        threading.Thread(target=self._read_commands, name="engine-commands", daemon=True).start()
+        run_session(self.session, teacher, self._progress(), scene_camera=self.scene_camera)
+
+    def _finished(self, complete: bool, reason: str) -> int:
+        self.writer.send({"type": "finished", "session": str(self.session.path),
+                          "complete": complete, "reason": reason})
+        return 0
+
+    def _fail(self, message: str) -> int:
+        _log_line(f"error: {message}")
+        self.writer.send({"type": "error", "message": message})
+        return 1
+
+    def _teacher(self, session):
+        from aia_engine.teach.methods import method
+        from aia_engine.teach.simulated import SimulatedHuman, profile
+
+        spec = session.spec
+        if spec.teacher == KEYBOARD:
+            self.operator = KeyboardOperator()
+            return self.operator
+        corrects = method(spec.method).protocol != "evaluative"
+        return SimulatedHuman(profile(spec.teacher), corrects=corrects)
+
+    def _hello(self, session) -> None:
+        from aia_engine.tasks.registry import task_class
+        from aia_engine.teach.keyboard import DEADMAN_S
+
+        spec = session.spec
+        task = task_class(spec.task)
+        _log_line(f"session {session.path}: {spec.task}, {spec.method}, teacher {spec.teacher}")
+        self.writer.send({
+            "type": "hello", "protocol": PROTOCOL_VERSION, "session": str(session.path),
+            "task": spec.task, "stage_names": list(task.stage_names), "max_steps": task.max_steps,
+            "method": spec.method, "teacher": spec.teacher, "rounds": spec.rounds,
+            "episodes_per_round": spec.episodes_per_round, "interactive": spec.teacher == KEYBOARD,
+            "paced": self.pace, "control_hz": self.control_hz, "speed": self.speed,
+            "deadman_s": DEADMAN_S, "scene_camera": self.scene_camera,
+        })
+
+    def _progress(self):
+        from aia_engine.teach.loop import Progress
+
+        return Progress(
+            message=self._on_message, phase=self._on_phase, episode_start=self._on_episode_start,
+            episode_step=self._on_step, episode_done=self._on_episode_done,
+            train_epoch=self._on_epoch, eval_episode=self._on_eval, round_done=self._on_round,
+        )
+
+    # -- progress callbacks (session thread) -------------------------------------------------
+
+    def _on_message(self, text: str) -> None:
+        _log_line(text)
+        self.writer.send({"type": "log", "level": "info", "text": text})
+        self._check_stop()
+
+    def _on_phase(self, name: str, round_: int, total: int) -> None:
+        self.phase = {"phase": name, "round": round_, "total": total}
+        self.episode = None
+        self._send_status()
+        self._check_stop()
+
+    def _on_episode_start(self, round_: int, index: int) -> None:
+        self.episode = EpisodeView.start(self.session, round_, index)
+        self.next_tick = time.monotonic()
+        self._check_stop()
+
+    def _on_step(self, record) -> None:
+        applied = self.operator.applied_move(record) if self.operator else None
+        self.episode.add(record, applied)
+        episode, step = self.episode, self.episode.last_step
+        self.writer.send({"type": "step", "round": episode.round, "episode": episode.index,
+                          **{k: step[k] for k in ("step", "source", "feedback")}})
+        self._send_status()
+        obs = record.result.observation
+        self._send_frame("wrist", obs.rgb, record.step)
+        if obs.scene is not None:
+            self._send_frame("scene", obs.scene, record.step)
+        self._between_steps()
+
+    def _on_episode_done(self, round_: int, index: int, summary: dict) -> None:
+        self.writer.send({"type": "episode_done", "round": round_, "episode": index,
+                          "summary": summary})
+        self.episode = None
+        self._check_stop()
+
+    def _on_epoch(self, round_: int, epoch: int, loss: float, val: float | None) -> None:
+        self.writer.send({"type": "train_progress", "round": round_, "epoch": epoch,
+                          "epochs": self.phase["total"], "loss": loss, "val_loss": val})
+        self._check_stop()
+
+    def _on_eval(self, round_: int, done: int) -> None:
+        self.writer.send({"type": "eval_progress", "round": round_, "done": done,
+                          "total": self.phase["total"]})
+        self._check_stop()
+
+    def _on_round(self, round_: int, summary: dict) -> None:
+        from aia_engine.teach.report import round_record
+
+        self.writer.send({"type": "round_done", "round": round_,
+                          "record": round_record(self.session, round_)})
+        self._check_stop()
+
+    def _send_status(self) -> None:
+        with self.cond:
+            status = {"type": "status", **self.phase, "paused": self.paused, "speed": self.speed}
+        episode = self.episode  # the session thread may end it meanwhile
+        if episode is not None:
+            status.update(episode.status())
+        self.writer.send(status)
+
+    def _send_frame(self, camera: str, rgb, step: int) -> None:
+        height, width = rgb.shape[:2]
+        self.writer.send_frame(Frame(camera, width, height, step, rgb.tobytes()))
+
+    def _check_stop(self) -> None:
+        with self.cond:
+            if self.stop_reason is not None:
+                raise SessionStopped(self.stop_reason)
+
+    def _between_steps(self) -> None:
+        """Hold while paused; keep to the control rate when paced; stop if asked."""
+        with self.cond:
+            if self.pace:
+                period = 1.0 / (self.control_hz * self.speed)
+                self.next_tick = max(self.next_tick + period, time.monotonic() - period)  # no burst
+            while self.stop_reason is None:
+                if self.paused:
+                    self.cond.wait()
+                    self.next_tick = time.monotonic()  # go on at once, at the rate from there
+                    continue
+                delay = self.next_tick - time.monotonic() if self.pace else 0.0
+                if delay <= 0:
+                    break
+                self.cond.wait(delay)
+        self._check_stop()
+
+    # -- commands (reader thread) ----------------------------------------------------------
+
+    def _read_commands(self) -> None:
+        reader = MessageReader(self.conn)
+        while True:
+            try:
+                message = reader.read()
+            except (EOFError, OSError):
+                self.stop("the app disconnected")
+                return
+            except ProtocolError as exc:
+                self.stop(f"the app sent a bad message ({exc})")
+                return
+            if isinstance(message, dict):
+                try:
+                    self.handle(message)
+                except CommandError as exc:
+                    self.writer.send({"type": "log", "level": "warning", "text": str(exc)})
+
+    def handle(self, message: dict) -> None:
+        kind = message["type"]
+        if kind == "quit":
+            self.stop("the app asked to quit")
+        elif kind == "pause":
+            with self.cond:
+                self.paused = bool(message.get("on", True))
+                self.cond.notify_all()
+            self._send_status()
+        elif kind == "speed":
+            speed = _check_speed(message.get("factor"))
+            with self.cond:
+                self.speed = speed
+                self.cond.notify_all()
+            self._send_status()
+        elif kind == "move" or kind in SIMPLE_COMMANDS:
+            if self.operator is None:
+                raise CommandError(f"{kind} ignored: this session's teacher is scripted")
+            self.operator.push_command(message)
+        else:
+            raise CommandError(f"unknown command {kind!r}")
+
+    def stop(self, reason: str) -> None:
+        with self.cond:
+            if self.stop_reason is None:
+                self.stop_reason = reason
+            self.cond.notify_all()
+
+
+class CommandError(ValueError):
+    pass
+
+
+def _check_speed(value) -> float:
+    lo, hi = SPEED_RANGE
+    if not _finite(value) or not lo <= value <= hi:
+        raise CommandError(f"speed must be a number from {lo} to {hi}, got {value!r}")
+    return float(value)
+
+
+SIMPLE_COMMANDS = {
+    "take_over": TakeOver, "release": Release, "good": Good, "bad": Bad, "abort": Abort,
+}
+
+
+@dataclass(frozen=True)
+class NumberedMove(Move):
+    """A move with the app's sequence number, echoed in the status of the step that applied it."""
+
+    seq: int = 0
+
+
+class KeyboardOperator:
+    """The keyboard teacher, fed from the app's commands.
+
+    Moves are numbered so a status can say which one its step applied (the app measures key to
+    motion latency with it). Commands left over from before an episode are dropped at its start
+    (a take-over pressed during retraining does not carry into the next episode), and an abort
+    on the first step waits for the second: an episode needs at least one step to be saved.
+    """
+
+    name = KEYBOARD
+
+    def __init__(self) -> None:
+        from aia_engine.teach.keyboard import KeyboardTeacher
+
+        self.keyboard = KeyboardTeacher()
+        self.steps = 0
+        self.move_in_step: int | None = None
+
+    def push_command(self, message: dict) -> None:
+        """Thread-safe: called by the engine's command reader."""
+        kind = message["type"]
+        self.keyboard.push(_numbered_move(message) if kind == "move" else SIMPLE_COMMANDS[kind]())
+
+    def reset(self, env, seed: int) -> None:
+        while not self.keyboard.inbox.empty():
+            self.keyboard.inbox.get_nowait()
+        self.keyboard.reset(env, seed)
+        self.steps = 0
+
+    def events(self, env, agent_action, in_control: bool) -> list:
+        events = self.keyboard.events(env, agent_action, in_control)
+        if self.steps == 0 and any(isinstance(e, Abort) for e in events):
+            events = [e for e in events if not isinstance(e, Abort)]
+            self.keyboard.push(Abort())
+        self.steps += 1
+        self.move_in_step = next((e.seq for e in events if isinstance(e, NumberedMove)), None)
+        return events
+
+    def applied_move(self, record) -> int | None:
+        """The number of the move the step of ``record`` applied, if it applied one."""
+        from aia_engine.data.labels import Feedback
+
+        return self.move_in_step if record.feedback == Feedback.CORRECTION else None
+
+
+def _numbered_move(message: dict) -> NumberedMove:
+    dpos, dyaw, gripper = message.get("dpos"), message.get("dyaw", 0.0), message.get("gripper", 1.0)
+    seq = message.get("seq", 0)
+    values = [*dpos, dyaw, gripper] if isinstance(dpos, list) and len(dpos) == 3 else None
+    if values is None or not all(_finite(v) for v in values):
+        raise CommandError("move needs dpos [x, y, z], dyaw and gripper as finite numbers")
+    if not isinstance(seq, int) or isinstance(seq, bool):
+        raise CommandError(f"a move's seq must be a whole number, got {seq!r}")
+    return NumberedMove(tuple(float(v) for v in dpos), float(dyaw), float(gripper), seq)
+
+
+def _finite(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+class EpisodeView:
+    """The live figures of the episode in flight: labels so far, counts and alpha with it."""
+
+    def __init__(self, round_: int, index: int, method, base, demo_steps: int) -> None:
+        self.round, self.index = round_, index
+        self.method, self.base, self.demo_steps = method, base, demo_steps
+        self.counts = [0, 0, 0]  # this episode's n_pos, n_neg, n_cor
+        self.last_step: dict = {}
+
+    @classmethod
+    def start(cls, session, round_: int, index: int) -> "EpisodeView":
+        from aia_engine.teach.methods import method
+        from aia_engine.teach.processing import FeedbackCounts
+
+        state = session.state()
+        saved = state.episodes.values()
+        base = FeedbackCounts(*(sum(e[k] for e in saved) for k in ("n_pos", "n_neg", "n_cor")))
+        demo_steps = sum(e.get("length", 0) for e in state.demos.values())
+        return cls(round_, index, method(session.spec.method), base, demo_steps)
+
+    def add(self, record, applied_move: int | None) -> None:
+        from aia_engine.data.labels import Feedback, Source
+
+        source, feedback = Source(record.source), Feedback(record.feedback)
+        if source == Source.AGENT and feedback in (Feedback.GOOD, Feedback.BAD):
+            self.counts[int(feedback == Feedback.BAD)] += 1
+        if feedback == Feedback.CORRECTION:
+            self.counts[2] += 1
+        self.last_step = {
+            "step": record.step, "source": source.name.lower(), "feedback": feedback.name.lower(),
+            "control": "operator" if source == Source.TEACHER else "agent",
+            "interventions": record.interventions,
+            "stages": [bool(s) for s in record.result.stages],
+            "success": bool(record.result.success), "applied_move": applied_move,
+        }
+
+    def status(self) -> dict:
+        from aia_engine.teach.processing import FeedbackCounts, alpha_for
+
+        total = self.base + FeedbackCounts(*self.counts)
+        return {
+            "episode": self.index, **self.last_step,
+            "episode_counts": dict(zip(("n_pos", "n_neg", "n_cor"), self.counts)),
+            "counts": total.as_dict(), "alpha": alpha_for(self.method, total, self.demo_steps),
+        }
+
+
+def _log_line(text: str) -> None:
+    print(f"aia engine: {text}", file=sys.stderr, flush=True)
+
+
+# -- command line ----------------------------------------------------------------------------
+
+
+def teacher_choice(text: str) -> str:
+    from aia_engine.cli import teacher_name
+
+    return text if text == KEYBOARD else teacher_name(text)
+
+
+def speed_factor(text: str) -> float:
+    try:
+        return _check_speed(float(text))
+    except (ValueError, CommandError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from aia_engine.cli import method_name, positive_int, seed_int, task_name
+
+    defaults = NewSession("", "")
+    parser = argparse.ArgumentParser(
+        prog="python -m aia_engine.server", description="run one teaching session for one app"
+    )
+    parser.add_argument("--socket", required=True, help="Unix socket path, in a 0700 directory")
+    parser.add_argument("--resume", metavar="SESSION", help="continue this session directory")
+    parser.add_argument("--task", type=task_name)
+    parser.add_argument("--method", type=method_name)
+    parser.add_argument("--teacher", type=teacher_choice, default=defaults.teacher,
+                        help="'keyboard' (the operator) or a simulated profile")
+    parser.add_argument("--rounds", type=positive_int, default=defaults.rounds)
+    parser.add_argument("--episodes-per-round", type=positive_int,
+                        default=defaults.episodes_per_round)
+    parser.add_argument("--seed", type=seed_int, default=defaults.seed)
+    parser.add_argument("--demos", type=positive_int, default=defaults.demos,
+                        help="initial demonstrations")
+    parser.add_argument("--eval-episodes", type=positive_int, default=defaults.eval_episodes)
+    parser.add_argument("--workers", type=positive_int, default=defaults.workers,
+                        help="evaluation worker processes")
+    parser.add_argument("--pretrain-updates", type=positive_int, default=defaults.pretrain_updates)
+    parser.add_argument("--finetune-epochs", type=positive_int, default=defaults.finetune_epochs)
+    parser.add_argument("--session",
+                        help="session directory (default: a new one under the sessions directory)")
+    parser.add_argument("--sessions-dir", help="where sessions live")
+    parser.add_argument("--pace", action="store_true",
+                        help="pace a scripted teacher at the control rate (the keyboard always is)")
+    parser.add_argument("--speed", type=speed_factor, default=1.0,
+                        help="slow-motion factor (1 = real time)")
+    parser.add_argument("--no-scene-camera", action="store_true",
+                        help="do not render the scene view during teaching episodes")
+    parser.add_argument("--accept-timeout", type=float, default=ACCEPT_TIMEOUT_S,
+                        help="seconds to wait for the app to connect")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    new = None
+    if args.resume:
+        given = [f"--{name}" for name in ("task", "method") if getattr(args, name)]
+        if given:
+            parser.error(f"--resume continues a session as it was created; drop {', '.join(given)}")
+    elif not (args.task and args.method):
+        parser.error("a new session needs --task and --method (or --resume SESSION)")
+    else:
+        new = NewSession(
+            task=args.task, method=args.method, teacher=args.teacher, rounds=args.rounds,
+            episodes_per_round=args.episodes_per_round, seed=args.seed, demos=args.demos,
+            eval_episodes=args.eval_episodes, workers=args.workers,
+            pretrain_updates=args.pretrain_updates, finetune_epochs=args.finetune_epochs,
+            session=args.session, sessions_dir=args.sessions_dir,
+        )
+    try:
+        return serve(args.socket, new=new, resume=args.resume, pace=args.pace, speed=args.speed,
+                     scene_camera=not args.no_scene_camera, accept_timeout=args.accept_timeout)
+    except AiaError as exc:
+        _log_line(f"error: {exc}")
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

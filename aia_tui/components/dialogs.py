@@ -1,0 +1,98 @@
+"""Small modal screens: quit confirmation, the engine died, terminal too small."""
+
+from __future__ import annotations
+
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import ModalScreen
+from textual.widgets import Button, Static
+
+from aia_tui.safe_text import markup_safe
+
+
+class QuitScreen(ModalScreen[bool]):
+    """Quit only on a second, deliberate key: y (or enter on "Quit")."""
+
+    BINDINGS = [Binding("y", "answer(True)", "Quit"), Binding("n,escape", "answer(False)", "Stay")]
+
+    def __init__(self, detail: str) -> None:
+        super().__init__()
+        self.detail = detail
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="dialog", classes="dialog"):
+            yield Static("[b]Quit AIA Studio?[/b]", classes="dialog-title")
+            yield Static(self.detail)
+            with Horizontal(classes="dialog-buttons"):
+                yield Button("Quit (y)", variant="error", id="yes")
+                yield Button("Stay (n)", variant="primary", id="no")
+
+    def on_mount(self) -> None:
+        self.query_one("#no", Button).focus()
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        self.dismiss(event.button.id == "yes")
+
+    def action_answer(self, answer: bool) -> None:
+        self.dismiss(answer)
+
+
+class EngineDiedScreen(ModalScreen[str]):
+    """The engine process ended unexpectedly: what it said last, and what to do next.
+
+    Dismisses with "resume", "start" or "quit".
+    """
+
+    BINDINGS = [
+        Binding("r", "choose('resume')", "Resume the session"),
+        Binding("s,escape", "choose('start')", "Start screen"),
+        Binding("ctrl+q", "choose('quit')", "Quit"),
+    ]
+
+    def __init__(self, summary: str, stderr_tail: str, can_resume: bool) -> None:
+        super().__init__()
+        self.summary, self.stderr_tail, self.can_resume = summary, stderr_tail, can_resume
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="dialog", classes="dialog -error"):
+            yield Static("[b]The engine stopped[/b]", classes="dialog-title")
+            yield Static(markup_safe(self.summary))
+            yield Static(markup_safe(self.stderr_tail or "(it printed nothing)"), id="engine-tail")
+            yield Static("Everything saved so far is kept: resuming carries on from the last saved episode.")
+            with Horizontal(classes="dialog-buttons"):
+                if self.can_resume:
+                    yield Button("Resume (r)", variant="primary", id="resume")
+                yield Button("Start screen (s)", id="start")
+                yield Button("Quit (ctrl+q)", variant="error", id="quit")
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        self.dismiss(event.button.id)
+
+    def action_choose(self, choice: str) -> None:
+        if choice != "resume" or self.can_resume:
+            self.dismiss(choice)
+
+
+class TooSmallScreen(ModalScreen[None]):
+    """Covers everything while the terminal is below the size the layout needs."""
+
+    BINDINGS = [Binding("ctrl+q", "app.quit", "Quit", show=False)]
+
+    def __init__(self, need: tuple[int, int]) -> None:
+        super().__init__()
+        self.need = need
+
+    def compose(self) -> ComposeResult:
+        yield Static(id="too-small")
+
+    def on_mount(self) -> None:
+        self.on_resize()
+
+    def on_resize(self) -> None:
+        width, height = self.app.size
+        need_w, need_h = self.need
+        self.query_one("#too-small", Static).update(
+            f"The terminal is {width}×{height}; AIA Studio needs at least {need_w}×{need_h}.\n"
+            "Enlarge the window (or make the font smaller). ctrl+q quits."
+        )

@@ -1,0 +1,289 @@
+"""The review screen: sessions, a session's rounds (success and stage rates over rounds), its
+episodes with their control timelines, and frame-by-frame playback of an episode."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rich.console import Group
+from rich.text import Text
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical, VerticalScroll
+from textual.screen import Screen
+from textual.widgets import DataTable, Footer, Static, TabbedContent, TabPane
+
+from aia_engine.data.episode import EpisodeFileError
+from aia_tui.components.camera import CameraView, FrameCanvas
+from aia_tui.components.charts import rounds_table, stages_table
+from aia_tui.components.export import ExportScreen
+from aia_tui.components.scoreboard import percent
+from aia_tui.components.start import session_status
+from aia_tui.components.timeline import ControlTimeline, timeline_text
+from aia_tui.messages import (
+    PlaybackFailed,
+    PlaybackLoaded,
+    SessionRead,
+    SessionReadFailed,
+    SessionsListed,
+)
+from aia_tui.safe_text import markup_safe, plain
+from aia_tui.sessions import (
+    CONTROL_KINDS,
+    DEMO,
+    Playback,
+    SessionDetail,
+    SessionReadError,
+    SessionSummary,
+    episode_controls,
+    list_sessions,
+    load_playback,
+    read_session,
+)
+
+TIMELINE_CELLS = 32
+PLAY_HZ = 20
+
+
+class PlaybackPane(Vertical, can_focus=True):
+    """An episode's frames: scrub with the arrow keys, play and pause with space."""
+
+    BINDINGS = [
+        Binding("left", "step(-1)", "Previous frame"),
+        Binding("right", "step(1)", "Next frame"),
+        Binding("shift+left,pageup", "step(-10)", "Back 10", show=False),
+        Binding("shift+right,pagedown", "step(10)", "Forward 10", show=False),
+        Binding("home", "jump(0)", "First frame", show=False),
+        Binding("end", "jump(-1)", "Last frame", show=False),
+        Binding("space", "play", "Play/pause"),
+    ]
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.playback: Playback | None = None
+        self.label = ""
+        self.position = 0
+        self._player = None
+
+    def compose(self) -> ComposeResult:
+        with Horizontal(id="playback-views"):
+            yield CameraView("wrist", placeholder="choose an episode (Episodes tab)", id="review-wrist")
+            yield CameraView("scene", placeholder="", id="review-scene")
+        with Vertical(id="playback-timeline-box") as box:
+            box.border_title = "control timeline"
+            yield ControlTimeline(legend=(DEMO, "agent", "operator", "idle", "bad"), id="playback-timeline")
+        yield Static("", id="playback-info")
+
+    def load(self, label: str, playback: Playback) -> None:
+        self.playback, self.label = playback, label
+        self.query_one("#playback-timeline", ControlTimeline).set_kinds(list(playback.controls))
+        scene = self.query_one("#review-scene", CameraView).canvas
+        if playback.scene_frames is None:
+            scene.clear("no scene frames in this episode")
+        self.action_jump(0)
+
+    def action_step(self, delta: int) -> None:
+        if self.playback is not None:
+            self.action_jump(min(max(self.position + delta, 0), self.playback.length - 1))
+
+    def action_jump(self, position: int) -> None:
+        playback = self.playback
+        if playback is None or playback.length == 0:
+            return
+        self.position = position % playback.length
+        t = self.position
+        self.query_one("#review-wrist", CameraView).canvas.show(playback.frames[t], key=(self.label, "wrist", t))
+        if playback.scene_frames is not None:
+            self.query_one("#review-scene", CameraView).canvas.show(playback.scene_frames[t], key=(self.label, "scene", t))
+        self.query_one("#playback-timeline", ControlTimeline).cursor = t
+        reached = [markup_safe(n) for n, s in zip(playback.stage_names, playback.stages[t]) if s]
+        self.query_one("#playback-info", Static).update(
+            f"[b]{markup_safe(self.label)}[/b] · step {t + 1}/{playback.length} · {playback.controls[t]} · "
+            f"{'success' if playback.success else 'no success'}\nstages reached: {', '.join(reached) or 'none'}"
+        )
+
+    def action_play(self) -> None:
+        if self._player is not None:
+            self._player.stop()
+            self._player = None
+        elif self.playback is not None:
+            if self.position >= self.playback.length - 1:
+                self.action_jump(0)
+            self._player = self.set_interval(1 / PLAY_HZ, self._advance)
+
+    def _advance(self) -> None:
+        if self.playback is None or self.position >= self.playback.length - 1:
+            self.action_play()
+        else:
+            self.action_step(1)
+
+
+class ReviewScreen(Screen):
+    BINDINGS = [
+        Binding("1", "tab('sessions')", "Sessions"),
+        Binding("2", "tab('rounds')", "Rounds"),
+        Binding("3", "tab('episodes')", "Episodes"),
+        Binding("4", "tab('playback')", "Playback"),
+        Binding("ctrl+e", "export", "Export"),
+        Binding("f5", "refresh", "Refresh", show=False),
+        Binding("escape", "back", "Back"),
+    ]
+    HELP = (
+        "Choose a session (enter) to see its rounds and episodes; choose an episode (enter) to "
+        "play it back frame by frame. A damaged session says what is wrong in its row. "
+        "Export writes the session's summary as Markdown, HTML, JSON or CSV."
+    )
+
+    def __init__(self, session: Path | None = None) -> None:
+        super().__init__()
+        self.initial = Path(session) if session else None
+        self.sessions: list[SessionSummary] = []
+        self.detail: SessionDetail | None = None
+
+    def compose(self) -> ComposeResult:
+        yield Static("[b]AIA Studio[/b] · review", id="review-title")
+        with TabbedContent(id="review-tabs", initial="sessions"):
+            with TabPane("Sessions", id="sessions"):
+                yield DataTable(id="review-sessions", cursor_type="row", zebra_stripes=True)
+            with TabPane("Rounds", id="rounds"):
+                with VerticalScroll():
+                    yield Static("choose a session first", id="rounds-chart")
+            with TabPane("Episodes", id="episodes"):
+                yield DataTable(id="review-episodes", cursor_type="row", zebra_stripes=True)
+            with TabPane("Playback", id="playback"):
+                yield PlaybackPane(id="playback-pane")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.query_one("#review-sessions", DataTable).add_columns(
+            "date", "session", "task", "method", "rounds", "best", "state")
+        self.query_one("#review-episodes", DataTable).add_columns(
+            "episode", "outcome", "steps", "take-overs", "N_cor", "control timeline")
+        self.action_refresh()
+        if self.initial is not None:
+            self.open_session(self.initial)
+
+    def on_screen_suspend(self) -> None:
+        for canvas in self.query(FrameCanvas):
+            canvas.forget_graphics()
+
+    # -- sessions -------------------------------------------------------------------------------
+
+    @work(thread=True, exclusive=True, group="sessions")
+    def action_refresh(self) -> None:
+        self.post_message(SessionsListed(list_sessions(self.app.sessions_root)))
+
+    def on_sessions_listed(self, message: SessionsListed) -> None:
+        self.sessions = message.sessions
+        table = self.query_one("#review-sessions", DataTable)
+        table.clear()
+        for s in self.sessions:
+            rounds = f"{s.rounds_done}/{s.rounds}" if not s.problem else ""
+            table.add_row(Text(plain(s.created[:16].replace("T", " "))), Text(plain(s.name)), Text(plain(s.task)),
+                          Text(plain(s.method)), rounds, percent(s.best_success) if not s.problem else "",
+                          session_status(s), key=str(s.path))
+        if not self.sessions:
+            table.add_row("", Text(f"no sessions in {plain(self.app.sessions_root)}"), "", "", "", "", "")
+
+    @on(DataTable.RowSelected, "#review-sessions")
+    def _session_chosen(self, event: DataTable.RowSelected) -> None:
+        if event.cursor_row < len(self.sessions):
+            summary = self.sessions[event.cursor_row]
+            if summary.problem:
+                self.notify(f"{summary.name}: {summary.problem}", title="damaged session", severity="error",
+                            markup=False)
+            else:
+                self.open_session(summary.path)
+
+    @work(thread=True, exclusive=True, group="session")
+    def open_session(self, path: Path) -> None:
+        try:
+            detail = read_session(path)
+        except SessionReadError as exc:
+            self.post_message(SessionReadFailed(Path(path), str(exc)))
+            return
+        timelines: dict[tuple[int, int], list[str] | str] = {}
+        for episode in detail.episodes:
+            if episode.round == 0:
+                timelines[(0, episode.index)] = [DEMO] * episode.length
+                continue
+            try:
+                timelines[(episode.round, episode.index)] = episode_controls(episode.file)
+            except EpisodeFileError as exc:
+                timelines[(episode.round, episode.index)] = exc.problem
+        self.post_message(SessionRead(detail, timelines))
+
+    def on_session_read_failed(self, message: SessionReadFailed) -> None:
+        self.notify(message.text, title="cannot open session", severity="error", markup=False)
+
+    def on_session_read(self, message: SessionRead) -> None:
+        self.detail = detail = message.detail
+        s = detail.summary
+        self.query_one("#review-title", Static).update(
+            f"[b]AIA Studio[/b] · review · {markup_safe(s.name)} · {markup_safe(s.task)} · {markup_safe(s.method)}"
+            f" · teacher {markup_safe(s.teacher)}"
+        )
+        variables = self.app.theme_variables
+        chart = Group(
+            Text("Success per round (evaluation)", style="bold"),
+            rounds_table(detail.rounds, variables.get("success", "green")),
+            Text(""),
+            Text("Cumulative stage success over rounds (Table II)", style="bold"),
+            stages_table(detail.rounds, detail.stage_names, variables.get("accent", "cyan")),
+        ) if detail.rounds else Text("no evaluated rounds yet")
+        self.query_one("#rounds-chart", Static).update(chart)
+        colours = {kind: variables.get(f"control-{kind}", "") for kind in CONTROL_KINDS}
+        table = self.query_one("#review-episodes", DataTable)
+        table.clear()
+        for e in detail.episodes:
+            timeline = message.timelines.get((e.round, e.index), [])
+            cell = Text(f"damaged: {plain(timeline)}", "bold red") if isinstance(timeline, str) else \
+                timeline_text(timeline, TIMELINE_CELLS, colours)
+            outcome = "demo" if e.round == 0 else ("success" if e.success else "no success")
+            table.add_row(e.label, outcome, str(e.length), str(e.interventions) if e.round else "",
+                          str(e.n_cor) if e.round else "", cell, key=f"{e.round}:{e.index}")
+        self.query_one(TabbedContent).active = "rounds"
+
+    # -- episodes -------------------------------------------------------------------------------
+
+    @on(DataTable.RowSelected, "#review-episodes")
+    def _episode_chosen(self, event: DataTable.RowSelected) -> None:
+        if self.detail is not None and event.cursor_row < len(self.detail.episodes):
+            episode = self.detail.episodes[event.cursor_row]
+            self.load_episode(episode.label, episode.file)
+
+    @work(thread=True, exclusive=True, group="playback")
+    def load_episode(self, label: str, path: Path) -> None:
+        try:
+            self.post_message(PlaybackLoaded(label, load_playback(path)))
+        except EpisodeFileError as exc:
+            self.post_message(PlaybackFailed(str(exc)))
+
+    def on_playback_loaded(self, message: PlaybackLoaded) -> None:
+        self.query_one(TabbedContent).active = "playback"
+        pane = self.query_one(PlaybackPane)
+        pane.load(message.label, message.playback)
+        pane.focus()
+
+    def on_playback_failed(self, message: PlaybackFailed) -> None:
+        self.notify(message.text, title="cannot play the episode", severity="error", markup=False)
+
+    # -- actions -------------------------------------------------------------------------------
+
+    def action_tab(self, tab: str) -> None:
+        self.query_one(TabbedContent).active = tab
+        if tab == "playback":
+            self.query_one(PlaybackPane).focus()
+
+    def action_export(self) -> None:
+        if self.detail is None:
+            self.notify("Open a session first (Sessions tab, enter).", severity="warning")
+            return
+        self.app.push_screen(ExportScreen(self.detail.summary.path))
+
+    def action_back(self) -> None:
+        if len(self.app.screen_stack) > 2:
+            self.app.pop_screen()
+        else:
+            self.app.action_quit_confirm()

@@ -1,0 +1,201 @@
+"""The start screen: a new session, resume an unfinished one, or review."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rich.text import Text
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Grid, Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import Button, DataTable, Footer, Input, Label, Select, Static
+
+from aia_tui.catalog import CatalogError
+from aia_tui.messages import CatalogFailed, CatalogLoaded, SessionsListed
+from aia_tui.safe_text import markup_safe, plain
+from aia_tui.sessions import SessionSummary, list_sessions
+
+KEYBOARD = "keyboard"
+
+
+def session_status(summary: SessionSummary) -> Text:
+    if summary.problem:
+        return Text(f"damaged: {plain(summary.problem)}", "bold red")
+    if summary.finished:
+        return Text("finished")
+    return Text(f"stopped after round {summary.rounds_done}/{summary.rounds}")
+
+
+class StartScreen(Screen):
+    """Everything starts here; the app opens it unless told to start or review directly."""
+
+    BINDINGS = [
+        Binding("ctrl+s", "start", "Start new session"),
+        Binding("r", "resume", "Resume selected"),
+        Binding("e", "review", "Review sessions"),
+        Binding("f5", "refresh", "Refresh list"),
+    ]
+    HELP = (
+        "Start a new teaching session (the engine records demonstrations, pre-trains, then runs "
+        "rounds you correct), resume one that stopped, or review finished ones."
+    )
+
+    def __init__(self, defaults: dict) -> None:
+        super().__init__()
+        self.defaults = defaults
+        self.sessions: list[SessionSummary] = []
+        self.catalog = None
+
+    def compose(self) -> ComposeResult:
+        yield Static("[b]AIA Studio[/b] · teach a robot in rounds", id="start-title")
+        with Horizontal(id="start-columns"):
+            with Vertical(id="new-session") as new:
+                new.border_title = "New session"
+                with Grid(id="new-form"):
+                    yield Label("Task")
+                    yield Select([], id="task", prompt="loading…", compact=True)
+                    yield Label("Method")
+                    yield Select([], id="method", prompt="loading…", compact=True)
+                    yield Label("Teacher")
+                    yield Select([("me, at the keyboard", KEYBOARD)], id="teacher", value=KEYBOARD,
+                                 allow_blank=False, compact=True)
+                    yield Label("Rounds")
+                    yield Input(str(self.defaults.get("rounds", 3)), id="rounds", type="integer", compact=True)
+                    yield Label("Episodes/round")
+                    yield Input(str(self.defaults.get("episodes_per_round", 10)), id="episodes", type="integer",
+                                compact=True)
+                yield Static("", id="task-info")
+                yield Button("Start (ctrl+s)", id="start", variant="primary", compact=True)
+            with Vertical(id="sessions-box") as box:
+                box.border_title = "Sessions"
+                yield DataTable(id="sessions", cursor_type="row", zebra_stripes=True)
+                with Horizontal(id="session-buttons"):
+                    yield Button("Resume (r)", id="resume", compact=True)
+                    yield Button("Review (e)", id="review", compact=True)
+        yield Footer()
+
+    def on_mount(self) -> None:
+        table = self.query_one("#sessions", DataTable)
+        table.add_columns("session", "task", "method", "state")
+        self.load_catalog()
+        self.action_refresh()
+
+    def on_screen_resume(self) -> None:
+        self.action_refresh()
+
+    # -- loading -------------------------------------------------------------------------------
+
+    @work(thread=True, exclusive=True, group="catalog")
+    def load_catalog(self) -> None:
+        try:
+            self.post_message(CatalogLoaded(self.app.catalog_loader()))
+        except CatalogError as exc:
+            self.post_message(CatalogFailed(str(exc)))
+
+    def on_catalog_loaded(self, message: CatalogLoaded) -> None:
+        self.catalog = catalog = message.catalog
+        tasks = self.query_one("#task", Select)
+        tasks.set_options([(plain(name), name) for name in catalog.tasks])
+        methods = self.query_one("#method", Select)
+        methods.set_options([(plain(name), name) for name in catalog.methods])
+        for select, value, valid in ((tasks, self.defaults.get("task"), catalog.tasks),
+                                     (methods, self.defaults.get("method", "aia"), catalog.methods)):
+            if value in valid:
+                select.value = value
+        teacher = self.query_one("#teacher", Select)
+        teacher.set_options([("me, at the keyboard", KEYBOARD)] + [(f"scripted: {plain(p)}", p) for p in catalog.profiles])
+        teacher.value = self.defaults.get("teacher") if self.defaults.get("teacher") in catalog.profiles else KEYBOARD
+        self._describe()
+
+    def on_catalog_failed(self, message: CatalogFailed) -> None:
+        self.query_one("#task-info", Static).update(f"[b]Cannot list tasks:[/b] {markup_safe(message.text)}")
+
+    @work(thread=True, exclusive=True, group="sessions")
+    def action_refresh(self) -> None:
+        self.post_message(SessionsListed(list_sessions(self.app.sessions_root)))
+
+    def on_sessions_listed(self, message: SessionsListed) -> None:
+        self.sessions = message.sessions
+        table = self.query_one("#sessions", DataTable)
+        table.clear()
+        for s in self.sessions:
+            table.add_row(Text(plain(s.name)), Text(plain(s.task)), Text(plain(s.method)), session_status(s),
+                          key=str(s.path))
+        if not self.sessions:
+            table.add_row(Text("no sessions yet"), "", "", "", key="")
+
+    # -- the form -------------------------------------------------------------------------------
+
+    @on(Select.Changed)
+    def _describe(self) -> None:
+        if self.catalog is None:
+            return
+        task, method = self.query_one("#task", Select).value, self.query_one("#method", Select).value
+        lines = []
+        if task in self.catalog.tasks:
+            info = self.catalog.tasks[task]
+            lines.append(markup_safe(info["description"]))
+            lines.append("stages: " + " → ".join(markup_safe(s) for s in info["stages"]))
+        if method in self.catalog.methods:
+            lines.append(f"[b]{markup_safe(method)}[/b]: {markup_safe(self.catalog.methods[method])}")
+        teacher = self.query_one("#teacher", Select).value
+        if teacher in self.catalog.profiles:
+            lines.append(f"teacher: {markup_safe(self.catalog.profiles[teacher])}")
+        self.query_one("#task-info", Static).update("\n".join(lines))
+
+    def _form(self) -> dict | None:
+        task, method = self.query_one("#task", Select).value, self.query_one("#method", Select).value
+        if task is Select.NULL or method is Select.NULL:
+            self.notify("Choose a task and a method first.", severity="warning")
+            return None
+        numbers = {}
+        for field, name in (("#rounds", "rounds"), ("#episodes", "episodes_per_round")):
+            text = self.query_one(field, Input).value.strip()
+            if not text.isdigit() or int(text) < 1:
+                self.notify(f"{name.replace('_', ' ')} must be a whole number of at least 1", severity="error")
+                self.query_one(field, Input).focus()
+                return None
+            numbers[name] = int(text)
+        return {"task": task, "method": method, "teacher": self.query_one("#teacher", Select).value, **numbers}
+
+    def _selected(self) -> SessionSummary | None:
+        table = self.query_one("#sessions", DataTable)
+        if not self.sessions or table.cursor_row is None or table.cursor_row >= len(self.sessions):
+            return None
+        return self.sessions[table.cursor_row]
+
+    # -- actions -------------------------------------------------------------------------------
+
+    def action_start(self) -> None:
+        options = self._form()
+        if options is not None:
+            self.app.start_session(options)
+
+    def action_resume(self) -> None:
+        summary = self._selected()
+        if summary is None:
+            self.notify("Select a session to resume.", severity="warning")
+        elif summary.problem:
+            self.notify(f"{plain(summary.name)} is damaged: {plain(summary.problem)}", severity="error", markup=False)
+        elif summary.finished:
+            self.notify(f"{plain(summary.name)} is finished; open it in review (e).", severity="warning", markup=False)
+        else:
+            self.app.resume_session(Path(summary.path))
+
+    def action_review(self) -> None:
+        summary = self._selected()
+        self.app.open_review(summary.path if summary and not summary.problem else None)
+
+    @on(Button.Pressed, "#start")
+    def _start_pressed(self) -> None:
+        self.action_start()
+
+    @on(Button.Pressed, "#resume")
+    def _resume_pressed(self) -> None:
+        self.action_resume()
+
+    @on(Button.Pressed, "#review")
+    def _review_pressed(self) -> None:
+        self.action_review()
