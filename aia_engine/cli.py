@@ -264,6 +264,18 @@ def cmd_bench_retrain(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_latency(args: argparse.Namespace) -> int:
+    from aia_tui.latency import measure_key_latency
+
+    r = measure_key_latency(presses=args.presses, task=args.task, speed=args.speed, progress=err_console.print)
+    console.print(
+        f"key press -> engine applying the motion, {r.get('presses', args.presses)} presses: median "
+        f"{r['median_ms']:.1f} ms, p90 {r['p90_ms']:.1f} ms, max {r['max_ms']:.1f} ms (goal <= {r['goal_ms']} ms)"
+    )
+    _write_json(args.json, r)
+    return 0
+
+
 def _untrained_checkpoint(directory: Path, task: str) -> Path:
     import numpy as np
 
@@ -558,6 +570,8 @@ def _drive(session) -> int:
 
     spec = session.spec
     m = method(spec.method)
+    if spec.teacher == "keyboard":
+        raise CliError(f"{session.path} is taught at the keyboard; continue it in the app: aia teach --resume {session.path}")
     teacher = SimulatedHuman(profile(spec.teacher), corrects=m.protocol != "evaluative")
     columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                TextColumn("{task.fields[note]}"), TimeElapsedColumn())
@@ -751,6 +765,12 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument("--out", default="docs/results", help="where bc_baselines.md and bc/ cells go")
     bc.add_argument("--work", help="demonstrations and checkpoints (default: the user cache)")
     bc.set_defaults(func=cmd_bench_bc)
+    lat = bench_sub.add_parser("latency", help="key press to the engine applying the motion")
+    lat.add_argument("--presses", type=positive_int, default=60)
+    lat.add_argument("--task", type=task_name, default="push_button")
+    lat.add_argument("--speed", type=positive_float, default=1.0)
+    lat.add_argument("--json", help="also write the figures to this JSON file")
+    lat.set_defaults(func=cmd_bench_latency)
     rt = bench_sub.add_parser("retrain", help="fine-tuning time and loss between rounds")
     rt.add_argument("--task", type=task_name, default="pick_and_lift")
     rt.add_argument("--epochs", type=positive_int, default=15, help="epochs of the short schedule")

@@ -11,6 +11,29 @@ teacher (and with ``--pace``) the engine paces itself at the control rate divide
 factor; a scripted teacher otherwise runs flat out. A stop is safe at any step boundary: the
 journal keeps everything saved, and a resume carries on from there.
 
+Messages out (fields besides ``type``):
+
+    hello          protocol, session, task, stage_names, max_steps, method, teacher, rounds,
+                   episodes_per_round, interactive, paced, control_hz, speed, deadman_s,
+                   scene_camera
+    status         phase (starting/demos/training/evaluating/teaching), round, total (of the
+                   phase), paused, speed; during an episode also episode, step, source, feedback,
+                   control (agent/operator), interventions, stages, success, applied_move (the
+                   seq of the move this step applied, else null), episode_counts, counts
+                   (n_pos, n_neg, n_cor, f_cor: the session's so far), alpha
+    step           round, episode, step, source (agent/teacher), feedback (good/bad/correction/idle)
+    episode_done   round, episode, summary (seed, success, length, stages, interventions, counts)
+    train_progress round, epoch, epochs, loss, val_loss
+    eval_progress  round, done, total
+    round_done     round, record (aia_engine.teach.report.round_record)
+    log            level (info/warning), text
+    error          message (the session failed; the engine exits with status 1)
+    finished       session, complete (false when stopped early), reason
+
+Commands in: take_over, release, move (dpos [x, y, z], dyaw, gripper, seq), good, bad, abort,
+pause (on), speed (factor, 0.05 to 1), quit. A command the engine cannot use gets a warning
+``log``; the session goes on.
+
 Exit status: 0 finished or stopped (quit, the app went away), 1 the session failed (the app got
 an ``error``), 2 bad usage.
 """
@@ -101,7 +124,11 @@ def listen(socket_path: Path) -> socket.socket:
             f"(it has mode {stat.S_IMODE(info.st_mode):o}); make one with tempfile.mkdtemp()"
         )
     server = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    server.bind(str(socket_path))
+    try:
+        server.bind(str(socket_path))
+    except OSError as exc:
+        server.close()
+        raise EngineSetupError(f"cannot listen on {socket_path}: {exc.strerror}") from None
     os.chmod(socket_path, 0o600)
     server.listen(1)
     return server

@@ -20,6 +20,7 @@ import sys
 import tempfile
 import threading
 import time
+import weakref
 from pathlib import Path
 
 from aia_engine.protocol import (
@@ -57,6 +58,8 @@ class EngineClient:
     def __init__(self, arguments: list[str], connect_timeout: float = CONNECT_TIMEOUT_S) -> None:
         self.socket_dir = Path(tempfile.mkdtemp(prefix="aia-engine-"))
         os.chmod(self.socket_dir, 0o700)
+        # Removed on close, or at exit if the app never closes.
+        self._cleanup = weakref.finalize(self, shutil.rmtree, self.socket_dir, ignore_errors=True)
         self.socket_path = self.socket_dir / "engine.sock"
         self.hello: dict | None = None
         self._messages: queue.SimpleQueue[dict] = queue.SimpleQueue()
@@ -274,6 +277,3 @@ class EngineClient:
     def _kill(self) -> None:
         self.process.kill()
         self.process.wait()
-
-    def _cleanup(self) -> None:
-        shutil.rmtree(self.socket_dir, ignore_errors=True)

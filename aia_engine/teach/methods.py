@@ -27,7 +27,6 @@ class Method:
     name: str
     description: str
     protocol: str = "reactive"
-    rounds: int = 3
     use_agent_steps: bool = True
     use_bad_labels: bool = True
     use_corrections: bool = True
@@ -45,7 +44,7 @@ class Method:
 STANDARD_VARIANT = "interp_linear_truncation"
 
 _BASE = {
-    "bc": Method("bc", "behavioural cloning on the initial demonstrations only", protocol="none", rounds=0),
+    "bc": Method("bc", "behavioural cloning on the initial demonstrations only", protocol="none"),
     "eva": Method(
         "eva", "evaluative feedback only: the teacher marks bad steps, never takes over",
         protocol="evaluative", use_corrections=False,

@@ -16,17 +16,15 @@ class ControlBanner(Static):
         self.set_class(operator, "-operator")
         self.set_class(paused, "-paused")
         if not interactive:
-            who = "YOU (scripted teacher)" if operator else "AGENT"
-            lines = [f"[b]{who}[/b] in control", "scripted teacher: watch, pause, slow down"]
+            lines = ["[b]YOU[/b] (scripted) in control" if operator else "[b]AGENT[/b] in control",
+                     "scripted teacher: watch", "p pause · m slow motion"]
         elif operator:
-            grip = "open" if gripper_open else "closed"
-            lines = [
-                "[b]YOU[/b] are in control · [b]space[/b] release",
-                f"w/s a/d r/f move · q/e yaw · g gripper ({grip})",
-            ]
+            lines = ["[b]YOU[/b] are in control", "[b]space[/b] release", "w/s a/d move · r/f up/down",
+                     f"q/e yaw · g gripper: {'open' if gripper_open else 'closed'}"]
         else:
-            lines = ["[b]AGENT[/b] in control · [b]space[/b] take over", "+/1 good · -/2/b bad"]
-        state = "[b]PAUSED[/b] (p)" if paused else ("" if speed >= 1 else f"slow motion ×{speed:g}")
-        if state:
-            lines.append(state)
+            lines = ["[b]AGENT[/b] in control", "[b]space[/b] take over", "+/1 good · -/2/b bad"]
+        if paused:
+            lines.append("[b]PAUSED[/b] · p resumes")
+        elif speed < 1:
+            lines.append(f"slow motion ×{speed:g} · m")
         self.update("\n".join(lines))

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import partial
 
+from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.command import DiscoveryHit, Hit, Hits, Provider
@@ -14,7 +15,6 @@ from textual.dom import DOMNode
 from textual.screen import ModalScreen, Screen
 from textual.widgets import Static
 
-from aia_tui.safe_text import markup_safe
 
 
 @dataclass(frozen=True)
@@ -25,12 +25,15 @@ class KeyAction:
     node: DOMNode
 
 
+_GENERIC = {b.action for b in Screen.BINDINGS if isinstance(b, Binding)}  # focus moves, copy: not ours
+
+
 def key_actions(screen: Screen) -> list[KeyAction]:
     """The screen's (and the app's) bindings with a description, keys of one action together."""
     grouped: dict[tuple[int, str], tuple[list[str], Binding, DOMNode]] = {}
     for key, active in screen.active_bindings.items():
         binding = active.binding
-        if not binding.description:
+        if not binding.description or binding.action in _GENERIC:
             continue
         keys, _, _ = grouped.setdefault((id(active.node), binding.action), ([], binding, active.node))
         shown = screen.app.get_key_display(Binding(key, binding.action))
@@ -51,7 +54,11 @@ class HelpScreen(ModalScreen[None]):
 
     def compose(self) -> ComposeResult:
         width = max((len(a.keys) for a in self.actions), default=4)
-        rows = "\n".join(f"[b]{markup_safe(a.keys):>{width}}[/b]  {markup_safe(a.description)}" for a in self.actions)
+        rows = Text()
+        for a in self.actions:
+            rows.append(f"{a.keys:>{width}}", "bold")
+            rows.append(f"  {a.description}\n")
+        rows.rstrip()
         with VerticalScroll(id="help-box") as box:
             box.border_title = f"Help · {self.title_text}"
             box.border_subtitle = "esc to close"

@@ -37,11 +37,11 @@ class RoundProgress(Vertical):
 
     def show_status(self, status: dict) -> None:
         phase, round_ = status.get("phase", ""), status.get("round", 0)
-        where = f"round {round_}/{self.rounds}" if round_ else "round 0 (pre-training)"
+        where = f"round {round_}/{self.rounds}" if round_ else "pre-training"
         if phase == "teaching" and "episode" in status:
             episode = int(status["episode"]) + 1
-            where += f" · episode {episode}/{self.episodes_per_round} · step {status.get('step', 0)}"
-            self._set(where, PHASE_NAMES[phase], episode - 1, self.episodes_per_round or None)
+            where += f" · episode {episode}/{self.episodes_per_round}"
+            self._set(where, f"teaching · step {status.get('step', 0)}", episode - 1, self.episodes_per_round or None)
         elif phase in ("training", "evaluating", "demos"):
             bar = self.query_one(ProgressBar)
             self._set(where, PHASE_NAMES[phase], bar.progress if bar.total == status.get("total") else 0,

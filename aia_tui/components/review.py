@@ -156,10 +156,15 @@ class ReviewScreen(Screen):
         yield Footer()
 
     def on_mount(self) -> None:
-        self.query_one("#review-sessions", DataTable).add_columns(
-            "date", "session", "task", "method", "rounds", "best", "state")
-        self.query_one("#review-episodes", DataTable).add_columns(
-            "episode", "outcome", "steps", "take-overs", "N_cor", "control timeline")
+        sessions = self.query_one("#review-sessions", DataTable)
+        for label, width in (("date", 11), ("session", 24), ("task", 14), ("method", 8), ("rounds", 6),
+                             ("best", 5), ("state", 24)):
+            sessions.add_column(label, width=width)
+        episodes = self.query_one("#review-episodes", DataTable)
+        for label, width in (("episode", 8), ("outcome", 10), ("steps", 5), ("take-overs", 10), ("N_cor", 5),
+                             ("control timeline", TIMELINE_CELLS)):
+            episodes.add_column(label, width=width)
+        sessions.focus()
         self.action_refresh()
         if self.initial is not None:
             self.open_session(self.initial)
@@ -180,7 +185,7 @@ class ReviewScreen(Screen):
         table.clear()
         for s in self.sessions:
             rounds = f"{s.rounds_done}/{s.rounds}" if not s.problem else ""
-            table.add_row(Text(plain(s.created[:16].replace("T", " "))), Text(plain(s.name)), Text(plain(s.task)),
+            table.add_row(Text(plain(s.created[5:16].replace("T", " "))), Text(plain(s.name)), Text(plain(s.task)),
                           Text(plain(s.method)), rounds, percent(s.best_success) if not s.problem else "",
                           session_status(s), key=str(s.path))
         if not self.sessions:
@@ -273,8 +278,9 @@ class ReviewScreen(Screen):
 
     def action_tab(self, tab: str) -> None:
         self.query_one(TabbedContent).active = tab
-        if tab == "playback":
-            self.query_one(PlaybackPane).focus()
+        target = {"sessions": "#review-sessions", "episodes": "#review-episodes", "playback": "#playback-pane"}
+        if tab in target:
+            self.query_one(target[tab]).focus()
 
     def action_export(self) -> None:
         if self.detail is None:

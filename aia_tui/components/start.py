@@ -78,7 +78,8 @@ class StartScreen(Screen):
 
     def on_mount(self) -> None:
         table = self.query_one("#sessions", DataTable)
-        table.add_columns("session", "task", "method", "state")
+        for label, width in (("session", 24), ("task", 14), ("method", 8), ("state", 24)):
+            table.add_column(label, width=width)
         self.load_catalog()
         self.action_refresh()
 

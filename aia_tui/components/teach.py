@@ -59,14 +59,14 @@ class TeachScreen(Screen):
         Binding("f,pagedown", "move('down')", "Move down (-z)", show=False),
         Binding("q", "move('yaw_left')", "Rotate left (yaw +)", show=False),
         Binding("e", "move('yaw_right')", "Rotate right (yaw -)", show=False),
-        Binding("g", "gripper", "Gripper"),
-        Binding("plus,1", "good", "Good"),
-        Binding("minus,2,b", "bad", "Bad"),
+        Binding("g", "gripper", "Gripper open/close"),
+        Binding("plus,1", "good", "Mark good"),
+        Binding("minus,2,b", "bad", "Mark bad"),
         Binding("p", "pause", "Pause"),
-        Binding("m", "slow_motion", "Slow"),
+        Binding("m", "slow_motion", "Slow motion"),
         Binding("left_square_bracket", "speed(-1)", "Slower", show=False),
         Binding("right_square_bracket", "speed(1)", "Faster", show=False),
-        Binding("x", "abort", "Abort episode"),
+        Binding("x", "abort", "Abort"),
         Binding("o", "open_review", "Review this session", show=False),
     ]
     HELP = (
@@ -97,22 +97,23 @@ class TeachScreen(Screen):
     def compose(self) -> ComposeResult:
         yield Static("AIA Studio · starting the engine…", id="teach-title")
         with Horizontal(id="views"):
-            yield CameraView("wrist · what the policy sees", id="wrist")
+            yield CameraView("wrist (policy input)", id="wrist")
             yield CameraView("scene", id="scene")
             with Vertical(id="side"):
                 yield ControlBanner(id="control")
                 yield RoundProgress(id="progress")
-                yield CountersPanel(id="counters")
+                yield Static("", id="teach-log")
         with Vertical(id="timeline-box") as box:
             box.border_title = "this episode"
             yield ControlTimeline(id="timeline")
         with Horizontal(id="bottom"):
             yield StageScoreboard(id="scoreboard")
-            yield Static("", id="teach-log")
+            yield CountersPanel(id="counters")
         yield Footer()
 
     def on_mount(self) -> None:
-        self.query_one("#scoreboard").border_title = "stages · this episode and per round"
+        self.query_one("#scoreboard").border_title = "stages · now and per round"
+        self.query_one("#counters").border_title = "feedback"
         self._show_control()
         self.set_interval(1 / POLL_HZ, self.poll)
 

@@ -1,0 +1,293 @@
+"""The AIA Studio terminal app and its entry points, ``run_teach`` and ``run_review``.
+
+The app owns what outlives a screen: the engine client, the graphics mode, the themes and the
+remembered settings. Screens live in ``aia_tui.components``; blocking work (starting the
+engine, reading sessions, encoding frames) runs in workers that report back by messages.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from textual import work
+from textual.app import App
+from textual.binding import Binding
+
+from aia_engine.data.locations import sessions_dir as default_sessions_dir
+from aia_engine.errors import AiaError
+from aia_tui.catalog import load_catalog
+from aia_tui.components.camera import FrameCanvas
+from aia_tui.components.dialogs import EngineDiedScreen, QuitScreen, TooSmallScreen
+from aia_tui.components.help import HelpScreen, KeysProvider, key_actions
+from aia_tui.components.review import ReviewScreen
+from aia_tui.components.start import StartScreen
+from aia_tui.components.teach import TeachScreen
+from aia_tui.graphics import check_mode
+from aia_tui.graphics.detect import Capabilities, choose_mode, next_mode, query_terminal
+from aia_tui.messages import EngineStartFailed, EngineStarted
+from aia_tui.safe_text import plain
+from aia_tui.settings import (
+    CHECKOUT_THEMES,
+    DEFAULT_THEME,
+    SETTINGS_FILE,
+    Settings,
+    UnknownThemeError,
+    config_dir,
+    read_themes,
+)
+
+MIN_SIZE = (80, 24)
+
+
+def _engine_client():
+    from aia_tui.client import EngineClient  # spawns processes: only needed once a session starts
+
+    return EngineClient
+
+
+class AiaApp(App[int]):
+    CSS_PATH = "styles/app.tcss"
+    TITLE = "AIA Studio"
+    BINDINGS = [
+        Binding("ctrl+q", "quit_confirm", "Quit", priority=True),
+        Binding("f1,question_mark", "help", "Help"),
+        Binding("v", "switch_graphics", "Graphics"),
+    ]
+    COMMANDS = App.COMMANDS | {KeysProvider}
+
+    def __init__(
+        self,
+        *,
+        start: dict | None = None,
+        review: Path | bool | None = None,
+        engine_options: dict | None = None,
+        sessions_dir: Path | str | None = None,
+        graphics: str = "auto",
+        capabilities: Capabilities | None = None,
+        theme: str | None = None,
+        settings_path: Path | None = None,
+        theme_dirs: list[Path] | None = None,
+        client_factory=None,
+        catalog_loader=load_catalog,
+    ) -> None:
+        """``start``: the options of a session to start at once (else the start screen opens);
+        ``review``: open the review screen (on a session when given a path)."""
+        super().__init__()
+        self.start_options, self.review_target = start, review
+        self.engine_options = {k: v for k, v in (engine_options or {}).items() if v is not None}
+        self.sessions_root = default_sessions_dir(str(sessions_dir) if sessions_dir else None)
+        if sessions_dir:
+            self.engine_options["sessions_dir"] = str(sessions_dir)
+        self.capabilities = capabilities or Capabilities()
+        self.graphics_mode = choose_mode(graphics, self.capabilities)
+        self.client_factory = client_factory
+        self.catalog_loader = catalog_loader
+        self.client = None
+        self.failed = False
+        themes, self.theme_problems = read_themes(theme_dirs or [CHECKOUT_THEMES, config_dir() / "themes"])
+        for t in themes:
+            self.register_theme(t)
+        self.settings_path = settings_path or config_dir() / SETTINGS_FILE
+        self.settings = Settings.load(self.settings_path)
+        name = theme or self.settings.theme or DEFAULT_THEME
+        if name not in self.available_themes:
+            if theme:
+                raise UnknownThemeError(theme, sorted(self.available_themes))
+            name = DEFAULT_THEME if DEFAULT_THEME in self.available_themes else "textual-dark"
+        self.theme = name
+
+    def get_theme_variable_defaults(self) -> dict[str, str]:
+        """Timeline colours for themes that do not set them (Textual's built-in ones)."""
+        t = self.current_theme
+        return {
+            "control-agent": t.success or "#4ebf71", "control-operator": t.primary,
+            "control-idle": "#808080", "control-bad": t.error or "#ba3c5b",
+            "control-demo": t.secondary or t.accent or "#8a63d2", "control-none": t.panel or "#303030",
+        }
+
+    def on_mount(self) -> None:
+        for problem in self.theme_problems:
+            self.notify(problem, title="theme not loaded", severity="warning", markup=False)
+        defaults = {**self.engine_options, **(self.start_options or {})}
+        if self.review_target:
+            self.push_screen(ReviewScreen(self.review_target if isinstance(self.review_target, Path) else None))
+        else:
+            self.push_screen(StartScreen(defaults))
+            if self.start_options and self.start_options.get("task") and self.start_options.get("method"):
+                self.start_session(self.start_options)
+        self._check_size()
+
+    def watch_theme(self, name: str) -> None:
+        if self.settings.theme != name:
+            self.settings.theme = name
+            try:
+                self.settings.save(self.settings_path)
+            except OSError as exc:
+                self.notify(f"could not remember the theme: {exc}", severity="warning", markup=False)
+
+    # -- terminal size ---------------------------------------------------------------------------
+
+    def on_resize(self) -> None:
+        self._check_size()
+
+    def _check_size(self) -> None:
+        small = self.size.width < MIN_SIZE[0] or self.size.height < MIN_SIZE[1]
+        covered = isinstance(self.screen, TooSmallScreen)
+        if small and not covered:
+            self.push_screen(TooSmallScreen(MIN_SIZE))
+        elif not small and covered:
+            self.pop_screen()
+
+    # -- graphics -------------------------------------------------------------------------------
+
+    def graphics_settings(self) -> tuple[str, str, tuple[int, int]]:
+        """What frame canvases encode with: mode, half-block palette, cell size in pixels."""
+        palette = "truecolor" if self.console.color_system == "truecolor" else "256"
+        return self.graphics_mode, palette, self.capabilities.cell_px
+
+    def graphics_name(self) -> str:
+        mode, palette, _ = self.graphics_settings()
+        return f"halfblock {palette}" if mode == "halfblock" else mode
+
+    def write_terminal(self, sequence: str) -> None:
+        """Raw output for graphics housekeeping (deleting kitty images)."""
+        if self._driver is not None and not self.is_headless:
+            self._driver.write(sequence)
+
+    def action_switch_graphics(self) -> None:
+        self.graphics_mode = next_mode(self.graphics_mode, self.capabilities)
+        for screen in self.screen_stack:
+            for canvas in screen.query(FrameCanvas):
+                canvas.forget_graphics()
+                canvas.redraw()
+        self.notify(f"graphics: {self.graphics_name()}")
+
+    # -- the engine -----------------------------------------------------------------------------
+
+    def start_session(self, options: dict) -> None:
+        options = {**self.engine_options, **options}
+        self.push_screen(TeachScreen(options))
+        self._start_engine(options, None)
+
+    def resume_session(self, path: Path) -> None:
+        screen = TeachScreen({}, resuming=str(path))
+        if isinstance(self.screen, TeachScreen):
+            self.switch_screen(screen)
+        else:
+            self.push_screen(screen)
+        self._start_engine({}, Path(path))
+
+    @work(thread=True, exclusive=True, group="engine")
+    def _start_engine(self, options: dict, resume: Path | None) -> None:
+        factory = self.client_factory or _engine_client()
+        try:
+            client = factory.resume(resume) if resume else factory.start_new(**options)
+        except Exception as exc:  # the client's own error, or anything from spawning the process
+            self.post_message(EngineStartFailed(plain(str(exc))))
+            return
+        self.post_message(EngineStarted(client, options))
+
+    def on_engine_started(self, message: EngineStarted) -> None:
+        self._close_client()
+        self.client = message.client
+        if isinstance(self.screen, TeachScreen):
+            self.screen.attach(message.client)
+        else:
+            self._close_client()
+
+    def on_engine_start_failed(self, message: EngineStartFailed) -> None:
+        self.failed = True
+        if isinstance(self.screen, TeachScreen):
+            self.pop_screen()
+        self.notify(message.text, title="the engine did not start", severity="error", timeout=20, markup=False)
+
+    def engine_stopped(self, screen: TeachScreen, client) -> None:
+        """The engine process ended: after a finished session that is expected; else say so."""
+        if screen.finished is not None and screen.failure is None:
+            return
+        self.failed = True
+        code = client.returncode
+        summary = screen.failure or f"The engine process exited with status {code} in the middle of the session."
+        session = screen.session
+
+        def chosen(choice: str | None) -> None:
+            if choice == "resume" and session:
+                self.resume_session(Path(session))
+            elif choice == "quit":
+                self.exit(1)
+            elif isinstance(self.screen, TeachScreen):
+                self.pop_screen()  # back to the start screen beneath it
+
+        self.push_screen(EngineDiedScreen(summary, client.stderr_tail(), can_resume=bool(session)), chosen)
+
+    def _close_client(self) -> None:
+        client, self.client = self.client, None
+        if client is not None:
+            self._close_in_background(client)
+
+    @work(thread=True, group="close")
+    def _close_in_background(self, client) -> None:
+        client.close()
+
+    # -- screens --------------------------------------------------------------------------------
+
+    def open_review(self, session: str | Path | None = None) -> None:
+        self.push_screen(ReviewScreen(Path(session) if session else None))
+
+    def action_help(self) -> None:
+        screen = self.screen
+        if isinstance(screen, HelpScreen):
+            return
+        title = {StartScreen: "start", TeachScreen: "teach", ReviewScreen: "review"}.get(type(screen), "AIA Studio")
+        self.push_screen(HelpScreen(title, getattr(screen, "HELP", ""), key_actions(screen)))
+
+    def action_quit_confirm(self) -> None:
+        if isinstance(self.screen, QuitScreen):
+            return
+        detail = ("The episode in progress stops; every saved episode stays and the session can be resumed."
+                  if self.client is not None and self.client.alive else "Nothing is lost: sessions are on disk.")
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                if self.client is not None and self.client.alive:
+                    try:
+                        self.client.quit()
+                    except Exception:  # already gone: nothing to stop
+                        pass
+                self.exit(1 if self.failed else 0)
+
+        self.push_screen(QuitScreen(detail), answered)
+
+
+def _run(app_args: dict, graphics: str, theme: str | None) -> int:
+    try:
+        check_mode(graphics)
+        capabilities = query_terminal() if graphics != "halfblock" else Capabilities()
+        app = AiaApp(graphics=graphics, theme=theme, capabilities=capabilities, **app_args)
+    except AiaError as exc:
+        print(f"aia: {exc}", file=sys.stderr)
+        return 2
+    try:
+        code = app.run()
+    finally:
+        if app.client is not None:
+            app.client.close()
+    return int(code or 0)
+
+
+def run_teach(task=None, method=None, teacher=None, graphics="auto", theme=None, sessions_dir=None, **options) -> int:
+    """`aia teach`: the start screen, or straight into a session when task and method are given.
+
+    ``options``: rounds, episodes_per_round, demos, eval_episodes, workers, pretrain_updates,
+    finetune_epochs (None means the engine's default). Returns the exit status.
+    """
+    start = {k: v for k, v in {"task": task, "method": method, "teacher": teacher or "keyboard"}.items() if v}
+    start.update({k: v for k, v in options.items() if k in ("rounds", "episodes_per_round") and v is not None})
+    engine = {k: v for k, v in options.items() if k not in ("rounds", "episodes_per_round")}
+    return _run({"start": start, "engine_options": engine, "sessions_dir": sessions_dir}, graphics, theme)
+
+
+def run_review(session=None, graphics="auto", theme=None, sessions_dir=None) -> int:
+    """`aia review [SESSION]`: the sessions list, or that session's rounds. Returns the exit status."""
+    return _run({"review": Path(session) if session else True, "sessions_dir": sessions_dir}, graphics, theme)
