@@ -50,9 +50,10 @@ class AiaApp(App[int]):
     CSS_PATH = "styles/app.tcss"
     TITLE = "AIA Studio"
     BINDINGS = [
-        Binding("ctrl+q", "quit_confirm", "Quit", priority=True),
-        Binding("f1,question_mark", "help", "Help"),
-        Binding("v", "switch_graphics", "Graphics"),
+        Binding("ctrl+q", "quit_confirm", "Quit", priority=True, tooltip="Quit (asks first)"),
+        Binding("f1,question_mark", "help", "Help", tooltip="Every key of this screen"),
+        Binding("v", "switch_graphics", "Graphics", show=False,
+                tooltip="Switch the camera graphics: kitty, sixel, half-blocks"),
     ]
     COMMANDS = App.COMMANDS | {KeysProvider}
 
@@ -200,6 +201,9 @@ class AiaApp(App[int]):
         self.failed = True
         if isinstance(self.screen, TeachScreen):
             self.pop_screen()
+        for screen in self.screen_stack:
+            if isinstance(screen, StartScreen):
+                screen.report(message.text)
         self.notify(message.text, title="the engine did not start", severity="error", timeout=20, markup=False)
 
     def engine_stopped(self, screen: TeachScreen, client) -> None:

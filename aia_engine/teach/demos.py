@@ -7,6 +7,7 @@ import numpy as np
 from aia_engine.data.episode import Episode
 from aia_engine.data.labels import Feedback, Source
 from aia_engine.tasks.env import TaskEnv
+from aia_engine.teach.recorder import EpisodeRecorder
 
 
 def record_oracle_episode(env: TaskEnv, seed: int, perturb_steps: int = 0) -> Episode:
@@ -18,35 +19,14 @@ def record_oracle_episode(env: TaskEnv, seed: int, perturb_steps: int = 0) -> Ep
     obs = env.reset(seed)
     if perturb_steps:
         obs = perturb(env, np.random.default_rng([seed, perturb_steps]), perturb_steps)
-    frames, scenes, proprio, actions, stages = [], [], [], [], []
-    success = False
+    recorder = EpisodeRecorder(env, seed)
     for _ in range(env.max_steps):
-        action = env.oracle_action()
-        result = env.step(action)
-        frames.append(obs.rgb)
-        if obs.scene is not None:
-            scenes.append(obs.scene)
-        proprio.append(obs.proprio)
-        actions.append(result.action)
-        stages.append(result.stages)
-        obs, success = result.observation, result.success
+        result = env.step(env.oracle_action())
+        recorder.add(obs, result, Source.DEMO, Feedback.GOOD)
+        obs = result.observation
         if result.done:
             break
-    n = len(actions)
-    return Episode(
-        task=env.task.name,
-        seed=seed,
-        frames=np.stack(frames),
-        scene_frames=np.stack(scenes) if scenes else None,
-        proprio=np.stack(proprio),
-        actions=np.stack(actions),
-        source=np.full(n, Source.DEMO, np.uint8),
-        feedback=np.full(n, Feedback.GOOD, np.uint8),
-        stages=np.stack(stages),
-        stage_names=env.stage_names,
-        success=success,
-        info={"teacher": "oracle", "perturb_steps": perturb_steps},
-    )
+    return recorder.episode({"teacher": "oracle", "perturb_steps": perturb_steps})
 
 
 def perturb(env: TaskEnv, rng: np.random.Generator, steps: int):

@@ -24,6 +24,7 @@ from aia_engine.data.episode import Episode
 from aia_engine.data.labels import Feedback, Source
 from aia_engine.tasks.env import StepResult, TaskEnv
 from aia_engine.teach.events import Abort, Bad, Good, Move, Release, TakeOver
+from aia_engine.teach.recorder import EpisodeRecorder
 from aia_engine.teach.teacher import Teacher
 
 PROTOCOLS = ("reactive", "proactive", "evaluative")
@@ -55,9 +56,9 @@ def run_teaching_episode(
     actor.reset()
     teacher.reset(env, seed)
     in_control = protocol == "proactive"
-    frames, scenes, proprio, actions, sources, feedback, stages = [], [], [], [], [], [], []
+    recorder = EpisodeRecorder(env, seed, scene_frames)
     interventions = 0
-    success, aborted = False, False
+    aborted = False
     for t in range(env.max_steps):
         agent_action = actor.act(obs)
         command, marked = None, None
@@ -85,35 +86,16 @@ def run_teaching_episode(
             action = agent_action
             source, label = Source.AGENT, Feedback.BAD if isinstance(marked, Bad) else Feedback.GOOD
         result = env.step(action)
-        frames.append(obs.rgb)
-        if scene_frames and obs.scene is not None:
-            scenes.append(obs.scene)
-        proprio.append(obs.proprio)
-        actions.append(result.action)
-        sources.append(source)
-        feedback.append(label)
-        stages.append(result.stages)
+        recorder.add(obs, result, source, label)
         if on_step:
             on_step(StepRecord(t, int(source), int(label), result, interventions))
-        obs, success = result.observation, result.success
+        obs = result.observation
         if result.done:
             break
-    n = len(actions)
-    if n == 0:
+    if not len(recorder):
         raise EmptyEpisodeError("the episode was aborted before its first step")
-    return Episode(
-        task=env.task.name,
-        seed=seed,
-        frames=np.stack(frames),
-        scene_frames=np.stack(scenes) if scenes else None,
-        proprio=np.stack(proprio),
-        actions=np.stack(actions),
-        source=np.array(sources, np.uint8),
-        feedback=np.array(feedback, np.uint8),
-        stages=np.stack(stages),
-        stage_names=env.stage_names,
-        success=success,
-        info={"teacher": teacher.name, "protocol": protocol, "interventions": interventions, "aborted": aborted},
+    return recorder.episode(
+        {"teacher": teacher.name, "protocol": protocol, "interventions": interventions, "aborted": aborted}
     )
 
 

@@ -42,6 +42,7 @@ class FrameCanvas(Widget):
         self.picture: Picture | None = None
         self._source: tuple[np.ndarray, Hashable | None] | None = None
         self._pending: tuple | None = None
+        self._slot = threading.Lock()
         self._wake = threading.Event()
         self._encoder: FrameEncoder | None = None
         self._painted: Picture | None = None
@@ -81,7 +82,8 @@ class FrameCanvas(Widget):
             return
         rgb, key = self._source
         mode, palette, cell_px = self.app.graphics_settings()
-        self._pending = (rgb, key, self.size.width, self.size.height, mode, palette, cell_px)
+        with self._slot:
+            self._pending = (rgb, key, self.size.width, self.size.height, mode, palette, cell_px)
         self._wake.set()
 
     # -- the encoding thread -------------------------------------------------------------------
@@ -92,7 +94,8 @@ class FrameCanvas(Widget):
             if not self._wake.wait(0.5):
                 continue
             self._wake.clear()
-            job, self._pending = self._pending, None
+            with self._slot:
+                job, self._pending = self._pending, None
             if job is None:
                 continue
             rgb, key, cols, rows, mode, palette, cell_px = job
@@ -165,8 +168,9 @@ class FrameCanvas(Widget):
             self.app.write_terminal(delete_kitty(self._kitty_shown))
             self._kitty_shown = None
 
+
 class CameraView(Container):
-    """A bordered camera view with its title (and, while live, the paint rate)."""
+    """A camera view with its title on the border."""
 
     def __init__(self, title: str, placeholder: str = "waiting for the engine…", **kwargs) -> None:
         super().__init__(**kwargs)

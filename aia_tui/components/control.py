@@ -11,6 +11,8 @@ class ControlBanner(Static):
     The ``-operator`` class lets the theme make the operator state unmistakable.
     """
 
+    _shown = ""
+
     def show(self, control: str, interactive: bool, paused: bool, speed: float, gripper_open: bool) -> None:
         operator = control == "operator"
         self.set_class(operator, "-operator")
@@ -27,4 +29,7 @@ class ControlBanner(Static):
             lines.append("[b]PAUSED[/b] · p resumes")
         elif speed < 1:
             lines.append(f"slow motion ×{speed:g} · m")
-        self.update("\n".join(lines))
+        text = "\n".join(lines)
+        if text != self._shown:
+            self.update(text, layout=text.count("\n") != self._shown.count("\n"))
+            self._shown = text

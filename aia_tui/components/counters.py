@@ -12,6 +12,8 @@ def _number(value, digits: int = 2) -> str:
 class CountersPanel(Static):
     """Cumulative step counts over the session's teaching episodes (this episode's in brackets)."""
 
+    _shown = ""
+
     def show(self, counts: dict, episode_counts: dict | None, alpha: float | None, interventions: int | None) -> None:
         here = episode_counts or {}
 
@@ -20,10 +22,16 @@ class CountersPanel(Static):
             extra = f" (+{here[key]})" if key in here else ""
             return f"{label} {'–' if total is None else total}{extra}"
 
-        self.update("\n".join([
+        self.show_text("\n".join([
             row("N_pos", "n_pos"),
             row("N_neg", "n_neg"),
             row("N_cor", "n_cor"),
             f"F_cor {_number(counts.get('f_cor'))}  α {_number(alpha)}",
             f"take-overs {'–' if interventions is None else interventions}",
         ]))
+
+    def show_text(self, text: str) -> None:
+        """Repaint only on a change, without a layout pass (the panel's size is fixed)."""
+        if text != self._shown:
+            self._shown = text
+            self.update(text, layout=False)

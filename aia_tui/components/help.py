@@ -39,7 +39,7 @@ def key_actions(screen: Screen) -> list[KeyAction]:
         shown = screen.app.get_key_display(Binding(key, binding.action))
         if shown not in keys:
             keys.append(shown)
-    return [KeyAction(" / ".join(keys), binding.description, binding.action, node)
+    return [KeyAction(" / ".join(keys), binding.tooltip or binding.description, binding.action, node)
             for keys, binding, node in grouped.values()]
 
 

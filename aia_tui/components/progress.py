@@ -26,14 +26,28 @@ class RoundProgress(Vertical):
         yield Label("", id="where")
         yield Label("", id="phase")
         yield ProgressBar(show_eta=False, id="phase-bar")
+        yield Label("", id="loss")
 
     def configure(self, rounds: int, episodes_per_round: int) -> None:
         self.rounds, self.episodes_per_round = rounds, episodes_per_round
 
+    def _label(self, name: str, text: str) -> None:
+        """One-line labels: repaint on a change only, and never re-layout."""
+        label = self.query_one(f"#{name}", Label)
+        if str(label.content) != text:
+            label.update(text, layout=False)
+
+    def _bar(self, progress: float, total: float | None) -> None:
+        bar = self.query_one(ProgressBar)
+        if (bar.progress, bar.total) != (progress, total):
+            bar.update(total=total, progress=progress)
+
     def _set(self, where: str, phase: str, progress: float | None, total: float | None) -> None:
-        self.query_one("#where", Label).update(where)
-        self.query_one("#phase", Label).update(phase)
-        self.query_one(ProgressBar).update(total=total, progress=progress or 0)
+        self._label("where", where)
+        self._label("phase", phase)
+        if "training" not in phase:
+            self._label("loss", "")
+        self._bar(progress or 0, total)
 
     def show_status(self, status: dict) -> None:
         phase, round_ = status.get("phase", ""), status.get("round", 0)
@@ -44,20 +58,23 @@ class RoundProgress(Vertical):
             self._set(where, f"teaching · step {status.get('step', 0)}", episode - 1, self.episodes_per_round or None)
         elif phase in ("training", "evaluating", "demos"):
             bar = self.query_one(ProgressBar)
-            self._set(where, PHASE_NAMES[phase], bar.progress if bar.total == status.get("total") else 0,
+            name = "training on the demos" if phase == "training" and not round_ else PHASE_NAMES[phase]
+            self._set(where, name, bar.progress if bar.total == status.get("total") else 0,
                       status.get("total") or None)
         else:
             self._set(where, PHASE_NAMES.get(phase, phase), 0, None)
 
     def show_training(self, message: dict) -> None:
-        loss = message.get("loss")
-        text = f"retraining · epoch {message.get('epoch', 0)}/{message.get('epochs', '?')}"
-        if isinstance(loss, (int, float)):
-            text += f" · loss {loss:.4f}"
-        self.query_one("#phase", Label).update(text)
-        self.query_one(ProgressBar).update(total=message.get("epochs") or None, progress=message.get("epoch", 0))
+        loss, val = message.get("loss"), message.get("val_loss")
+        verb = "retraining" if message.get("round") else "training"
+        self._label("phase", f"{verb} · epoch {message.get('epoch', 0)}/{message.get('epochs', '?')}")
+        text = f"loss {loss:.4f}" if isinstance(loss, (int, float)) else ""
+        if isinstance(val, (int, float)):
+            text += f" · val {val:.4f}"
+        self._label("loss", text)
+        self._bar(message.get("epoch", 0), message.get("epochs") or None)
 
     def show_evaluation(self, message: dict) -> None:
         done, total = message.get("done", 0), message.get("total")
-        self.query_one("#phase", Label).update(f"evaluating · {done}/{total or '?'} episodes")
-        self.query_one(ProgressBar).update(total=total or None, progress=done)
+        self._label("phase", f"evaluating · {done}/{total or '?'} episodes")
+        self._bar(done, total or None)

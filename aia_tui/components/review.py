@@ -128,6 +128,7 @@ class ReviewScreen(Screen):
         Binding("ctrl+e", "export", "Export"),
         Binding("f5", "refresh", "Refresh", show=False),
         Binding("escape", "back", "Back"),
+        Binding("q", "app.quit_confirm", "Quit", show=False, tooltip="Quit (asks first)"),
     ]
     HELP = (
         "Choose a session (enter) to see its rounds and episodes; choose an episode (enter) to "
@@ -146,6 +147,7 @@ class ReviewScreen(Screen):
         with TabbedContent(id="review-tabs", initial="sessions"):
             with TabPane("Sessions", id="sessions"):
                 yield DataTable(id="review-sessions", cursor_type="row", zebra_stripes=True)
+                yield Static("", id="session-detail")
             with TabPane("Rounds", id="rounds"):
                 with VerticalScroll():
                     yield Static("choose a session first", id="rounds-chart")
@@ -157,8 +159,8 @@ class ReviewScreen(Screen):
 
     def on_mount(self) -> None:
         sessions = self.query_one("#review-sessions", DataTable)
-        for label, width in (("date", 11), ("session", 24), ("task", 14), ("method", 8), ("rounds", 6),
-                             ("best", 5), ("state", 24)):
+        for label, width in (("date", 11), ("session", 20), ("task", 13), ("method", 8), ("rounds", 6),
+                             ("best", 5), ("state", 22)):
             sessions.add_column(label, width=width)
         episodes = self.query_one("#review-episodes", DataTable)
         for label, width in (("episode", 8), ("outcome", 10), ("steps", 5), ("take-overs", 10), ("N_cor", 5),
@@ -190,6 +192,19 @@ class ReviewScreen(Screen):
                           session_status(s), key=str(s.path))
         if not self.sessions:
             table.add_row("", Text(f"no sessions in {plain(self.app.sessions_root)}"), "", "", "", "", "")
+
+    @on(DataTable.RowHighlighted, "#review-sessions")
+    def _session_highlighted(self, event: DataTable.RowHighlighted) -> None:
+        """The whole story of the highlighted session, which its row can only begin."""
+        if event.cursor_row >= len(self.sessions):
+            return
+        s = self.sessions[event.cursor_row]
+        detail = f"[b]{markup_safe(s.path)}[/b]\n"
+        if s.problem:
+            detail += f"damaged: {markup_safe(s.problem)}"
+        else:
+            detail += f"teacher {markup_safe(s.teacher)} · {s.rounds_done}/{s.rounds} rounds · enter: open"
+        self.query_one("#session-detail", Static).update(detail)
 
     @on(DataTable.RowSelected, "#review-sessions")
     def _session_chosen(self, event: DataTable.RowSelected) -> None:

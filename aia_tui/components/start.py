@@ -25,7 +25,7 @@ def session_status(summary: SessionSummary) -> Text:
         return Text(f"damaged: {plain(summary.problem)}", "bold red")
     if summary.finished:
         return Text("finished")
-    return Text(f"stopped after round {summary.rounds_done}/{summary.rounds}")
+    return Text(f"unfinished {summary.rounds_done}/{summary.rounds}")
 
 
 class StartScreen(Screen):
@@ -36,6 +36,7 @@ class StartScreen(Screen):
         Binding("r", "resume", "Resume selected"),
         Binding("e", "review", "Review sessions"),
         Binding("f5", "refresh", "Refresh list"),
+        Binding("q", "app.quit_confirm", "Quit", show=False, tooltip="Quit (asks first)"),
     ]
     HELP = (
         "Start a new teaching session (the engine records demonstrations, pre-trains, then runs "
@@ -59,7 +60,7 @@ class StartScreen(Screen):
                     yield Label("Method")
                     yield Select([], id="method", prompt="loading…", compact=True)
                     yield Label("Teacher")
-                    yield Select([("me, at the keyboard", KEYBOARD)], id="teacher", value=KEYBOARD,
+                    yield Select([("you (keyboard)", KEYBOARD)], id="teacher", value=KEYBOARD,
                                  allow_blank=False, compact=True)
                     yield Label("Rounds")
                     yield Input(str(self.defaults.get("rounds", 3)), id="rounds", type="integer", compact=True)
@@ -67,6 +68,7 @@ class StartScreen(Screen):
                     yield Input(str(self.defaults.get("episodes_per_round", 10)), id="episodes", type="integer",
                                 compact=True)
                 yield Static("", id="task-info")
+                yield Static("", id="start-problem")
                 yield Button("Start (ctrl+s)", id="start", variant="primary", compact=True)
             with Vertical(id="sessions-box") as box:
                 box.border_title = "Sessions"
@@ -78,7 +80,7 @@ class StartScreen(Screen):
 
     def on_mount(self) -> None:
         table = self.query_one("#sessions", DataTable)
-        for label, width in (("session", 24), ("task", 14), ("method", 8), ("state", 24)):
+        for label, width in (("session", 20), ("state", 16), ("task", 13), ("method", 8)):
             table.add_column(label, width=width)
         self.load_catalog()
         self.action_refresh()
@@ -103,10 +105,10 @@ class StartScreen(Screen):
         methods.set_options([(plain(name), name) for name in catalog.methods])
         for select, value, valid in ((tasks, self.defaults.get("task"), catalog.tasks),
                                      (methods, self.defaults.get("method", "aia"), catalog.methods)):
-            if value in valid:
-                select.value = value
+            if valid:
+                select.value = value if value in valid else next(iter(valid))
         teacher = self.query_one("#teacher", Select)
-        teacher.set_options([("me, at the keyboard", KEYBOARD)] + [(f"scripted: {plain(p)}", p) for p in catalog.profiles])
+        teacher.set_options([("you (keyboard)", KEYBOARD)] + [(f"scripted: {plain(p)}", p) for p in catalog.profiles])
         teacher.value = self.defaults.get("teacher") if self.defaults.get("teacher") in catalog.profiles else KEYBOARD
         self._describe()
 
@@ -122,10 +124,14 @@ class StartScreen(Screen):
         table = self.query_one("#sessions", DataTable)
         table.clear()
         for s in self.sessions:
-            table.add_row(Text(plain(s.name)), Text(plain(s.task)), Text(plain(s.method)), session_status(s),
+            table.add_row(Text(plain(s.name)), session_status(s), Text(plain(s.task)), Text(plain(s.method)),
                           key=str(s.path))
         if not self.sessions:
-            table.add_row(Text("no sessions yet"), "", "", "", key="")
+            table.add_row(Text("no sessions yet"), "", "", "")
+
+    def report(self, problem: str) -> None:
+        """Why the last start failed, kept in view until the next start."""
+        self.query_one("#start-problem", Static).update(f"[b]Did not start:[/b] {markup_safe(problem)}")
 
     # -- the form -------------------------------------------------------------------------------
 
@@ -172,6 +178,7 @@ class StartScreen(Screen):
     def action_start(self) -> None:
         options = self._form()
         if options is not None:
+            self.query_one("#start-problem", Static).update("")
             self.app.start_session(options)
 
     def action_resume(self) -> None:

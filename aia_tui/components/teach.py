@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
+from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
@@ -26,10 +28,12 @@ from aia_tui.components.counters import CountersPanel
 from aia_tui.components.progress import RoundProgress
 from aia_tui.components.scoreboard import StageScoreboard, percent
 from aia_tui.components.timeline import ControlTimeline
+from aia_tui.messages import SessionRead
 from aia_tui.safe_text import markup_safe, plain
-from aia_tui.sessions import control_kind
+from aia_tui.sessions import SessionReadError, control_kind, read_session
 
 POLL_HZ = 30
+PANEL_HZ = 8
 MOVE_STEP_M = 0.01  # per control step while the key repeats: half the arm's 2 cm limit
 YAW_STEP_RAD = 0.08
 EXPECT_S = 0.3  # how long a sent take-over/release outranks statuses of steps before it
@@ -50,24 +54,24 @@ def _label(value, enum) -> int:
 
 class TeachScreen(Screen):
     BINDINGS = [
-        Binding("space", "toggle_control", "Take over/release"),
-        Binding("w,up", "move('forward')", "Move forward (+x)", show=False),
-        Binding("s,down", "move('back')", "Move back (-x)", show=False),
-        Binding("a,left", "move('left')", "Move left (+y)", show=False),
-        Binding("d,right", "move('right')", "Move right (-y)", show=False),
-        Binding("r,pageup", "move('up')", "Move up (+z)", show=False),
-        Binding("f,pagedown", "move('down')", "Move down (-z)", show=False),
-        Binding("q", "move('yaw_left')", "Rotate left (yaw +)", show=False),
-        Binding("e", "move('yaw_right')", "Rotate right (yaw -)", show=False),
-        Binding("g", "gripper", "Gripper open/close"),
-        Binding("plus,1", "good", "Mark good"),
-        Binding("minus,2,b", "bad", "Mark bad"),
-        Binding("p", "pause", "Pause"),
-        Binding("m", "slow_motion", "Slow motion"),
-        Binding("left_square_bracket", "speed(-1)", "Slower", show=False),
-        Binding("right_square_bracket", "speed(1)", "Faster", show=False),
-        Binding("x", "abort", "Abort"),
-        Binding("o", "open_review", "Review this session", show=False),
+        Binding("space", "toggle_control", "Take over", tooltip="Take over from the agent / hand control back"),
+        Binding("w,up", "move('forward')", "Forward", show=False, tooltip="Move forward (+x)"),
+        Binding("s,down", "move('back')", "Back", show=False, tooltip="Move back (-x)"),
+        Binding("a,left", "move('left')", "Left", show=False, tooltip="Move left (+y)"),
+        Binding("d,right", "move('right')", "Right", show=False, tooltip="Move right (-y)"),
+        Binding("r,pageup", "move('up')", "Up", show=False, tooltip="Move up (+z)"),
+        Binding("f,pagedown", "move('down')", "Down", show=False, tooltip="Move down (-z)"),
+        Binding("q", "move('yaw_left')", "Yaw left", show=False, tooltip="Rotate the hand left (yaw +)"),
+        Binding("e", "move('yaw_right')", "Yaw right", show=False, tooltip="Rotate the hand right (yaw -)"),
+        Binding("g", "gripper", "Grip", tooltip="Open / close the gripper"),
+        Binding("plus,1", "good", "Good", tooltip="Mark what the agent does as good"),
+        Binding("minus,2,b", "bad", "Bad", tooltip="Mark what the agent does as bad"),
+        Binding("p", "pause", "Pause", tooltip="Pause / resume the session"),
+        Binding("m", "slow_motion", "Slow", tooltip="Slow motion on / off"),
+        Binding("left_square_bracket", "speed(-1)", "Slower", show=False, tooltip="Slower"),
+        Binding("right_square_bracket", "speed(1)", "Faster", show=False, tooltip="Faster (up to real time)"),
+        Binding("x", "abort", "Abort", tooltip="Abort this episode (it is saved as it is)"),
+        Binding("o", "open_review", "Review", show=False, tooltip="Review this session (once it has ended)"),
     ]
     HELP = (
         "The agent acts; when it goes wrong, press [b]space[/b] to take over, steer with the motion "
@@ -92,6 +96,8 @@ class TeachScreen(Screen):
         self.finished: dict | None = None
         self.failure: str | None = None
         self._episode: tuple[int, int] | None = None
+        self._step_status: dict | None = None
+        self._step_kinds: list[str] = []
         self._stopped_reported = False
 
     def compose(self) -> ComposeResult:
@@ -116,6 +122,8 @@ class TeachScreen(Screen):
         self.query_one("#counters").border_title = "feedback"
         self._show_control()
         self.set_interval(1 / POLL_HZ, self.poll)
+        self.set_interval(1 / PANEL_HZ, self._paint_panels)
+        self.set_interval(0.5, self._show_rates)
 
     def on_screen_suspend(self) -> None:
         for canvas in self.query(FrameCanvas):
@@ -142,7 +150,6 @@ class TeachScreen(Screen):
             if frame is not None:
                 rgb = np.frombuffer(frame.rgb, np.uint8).reshape(frame.height, frame.width, 3)
                 self.query_one(f"#{camera}", CameraView).canvas.show(rgb)
-        self._show_rates()
         if not client.alive and not self._stopped_reported:
             self._stopped_reported = True
             self.app.engine_stopped(self, client)
@@ -163,6 +170,22 @@ class TeachScreen(Screen):
         speed = float(m.get("speed", 1.0))
         self.speed_index = min(range(len(SPEEDS)), key=lambda i: abs(SPEEDS[i] - speed))
         self._show_control()
+        if self.session:
+            self._read_past_rounds(Path(self.session))
+
+    @work(thread=True, exclusive=True, group="past-rounds")
+    def _read_past_rounds(self, path: Path) -> None:
+        """A resumed session's scoreboard starts with the rounds it already evaluated."""
+        try:
+            self.post_message(SessionRead(read_session(path), {}))
+        except SessionReadError:
+            pass  # a new session has none; a damaged one is the engine's to report
+
+    def on_session_read(self, message: SessionRead) -> None:
+        scoreboard = self.query_one(StageScoreboard)
+        for r in message.detail.rounds:
+            if r.round not in scoreboard.rounds:
+                scoreboard.set_round(r.round, r.success_rate, r.stage_rates)
 
     def _on_status(self, m: dict) -> None:
         self.status = m
@@ -177,22 +200,40 @@ class TeachScreen(Screen):
             self.gripper_open = m["gripper"] >= 0  # take over with the agent's grip, not a default
         self.control = control
         self._show_control()
+        if m.get("phase") == "teaching" and "step" in m:
+            self._step_status = m  # one per step: painted with the next panel refresh
+        else:
+            self._paint_status(m)
+
+    def _paint_status(self, m: dict) -> None:
         self.query_one(RoundProgress).show_status(m)
-        self.query_one(CountersPanel).show(m.get("counts", {}), m.get("episode_counts"), m.get("alpha"),
-                                           m.get("interventions"))
+        if "counts" in m:  # statuses between episodes carry none: keep the last figures
+            self.query_one(CountersPanel).show(m["counts"], m.get("episode_counts"), m.get("alpha"),
+                                               m.get("interventions"))
         if m.get("phase") == "teaching" and "stages" in m:
             self.query_one(StageScoreboard).set_episode(m["stages"])
 
+    def _paint_panels(self) -> None:
+        """Per-step figures at PANEL_HZ: repainting text at the control rate would take the
+        event loop's time from the camera views, and nobody reads a counter 20 times a second."""
+        if self._step_status is not None:
+            self._paint_status(self._step_status)
+            self._step_status = None
+        if self._step_kinds:
+            self.query_one(ControlTimeline).extend(self._step_kinds)
+            self._step_kinds = []
+
     def _on_step(self, m: dict) -> None:
         episode = (m.get("round", 0), m.get("episode", 0))
-        timeline = self.query_one(ControlTimeline)
         if episode != self._episode:
+            self._paint_panels()
             self._episode = episode
-            timeline.reset(int(self.hello.get("max_steps", 0)))
+            self.query_one(ControlTimeline).reset(int(self.hello.get("max_steps", 0)))
             self.query_one("#timeline-box").border_title = f"round {episode[0]} · episode {episode[1] + 1}"
-        timeline.append(control_kind(_label(m.get("source", 1), Source), _label(m.get("feedback", 0), Feedback)))
+        self._step_kinds.append(control_kind(_label(m.get("source", 1), Source), _label(m.get("feedback", 0), Feedback)))
 
     def _on_episode_done(self, m: dict) -> None:
+        self._paint_panels()
         summary = m.get("summary", {})
         outcome = "success" if summary.get("success") else "no success"
         self._log(f"round {m.get('round')} episode {int(m.get('episode', 0)) + 1} saved: {outcome}, "
@@ -233,7 +274,7 @@ class TeachScreen(Screen):
         self.refresh_bindings()
 
     def _log(self, text: str) -> None:
-        self.query_one("#teach-log", Static).update(markup_safe(text))
+        self.query_one("#teach-log", Static).update(markup_safe(text), layout=False)
 
     # -- display ------------------------------------------------------------------------------
 
@@ -252,7 +293,9 @@ class TeachScreen(Screen):
         if latencies:
             parts.append(f"key→motion {1000 * statistics.median(latencies[-50:]):.0f} ms")
         parts.append(self.app.graphics_name())
-        self.query_one("#timeline-box").border_subtitle = " · ".join(parts)
+        box = self.query_one("#timeline-box")
+        if box.border_subtitle != " · ".join(parts):
+            box.border_subtitle = " · ".join(parts)
 
     # -- keys -----------------------------------------------------------------------------------
 

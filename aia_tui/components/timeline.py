@@ -47,8 +47,8 @@ class ControlTimeline(Widget):
         self.kinds = list(kinds)
         self.refresh()
 
-    def append(self, kind: str) -> None:
-        self.kinds.append(kind)
+    def extend(self, kinds: list[str]) -> None:
+        self.kinds.extend(kinds)
         self.refresh()
 
     def render(self) -> Text:
