@@ -1,6 +1,7 @@
 """`aia`: the studio's command line.
 
-Without a subcommand it shows the oracle performing each task live in the terminal.
+Without a subcommand it opens the teaching app in a terminal (and, with no terminal, records
+one oracle episode per task and says how it went).
 Exit status: 0 done, 1 a problem with files or data, 2 bad usage (unknown names, bad numbers).
 """
 
@@ -552,6 +553,21 @@ def cmd_resume(args: argparse.Namespace) -> int:
     return _drive(session)
 
 
+def cmd_teach(args: argparse.Namespace) -> int:
+    from aia_tui.app import run_teach
+
+    options = {k: getattr(args, k) for k in (
+        "rounds", "episodes_per_round", "demos", "eval_episodes", "workers", "pretrain_updates", "finetune_epochs", "seed")}
+    return run_teach(task=args.task, method=args.method, teacher=args.teacher, graphics=args.graphics,
+                     theme=args.theme, sessions_dir=args.sessions_dir, **options)
+
+
+def cmd_review(args: argparse.Namespace) -> int:
+    from aia_tui.app import run_review
+
+    return run_review(args.session, graphics=args.graphics, theme=args.theme, sessions_dir=args.sessions_dir)
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     from aia_engine.data.export import export_command
 
@@ -571,7 +587,7 @@ def _drive(session) -> int:
     spec = session.spec
     m = method(spec.method)
     if spec.teacher == "keyboard":
-        raise CliError(f"{session.path} is taught at the keyboard; continue it in the app: aia teach --resume {session.path}")
+        raise CliError(f"{session.path} is taught at the keyboard; continue it in the app: `aia teach`, then Resume")
     teacher = SimulatedHuman(profile(spec.teacher), corrects=m.protocol != "evaluative")
     columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                TextColumn("{task.fields[note]}"), TimeElapsedColumn())
@@ -658,7 +674,27 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"aia {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    show = sub.add_parser("show", help="watch the oracle perform the tasks (the default)")
+    teach = sub.add_parser("teach", help="the teaching app (the default in a terminal)")
+    teach.add_argument("--task", type=task_name, help="start directly with this task (and --method)")
+    teach.add_argument("--method", type=method_name)
+    teach.add_argument("--teacher", help="keyboard (you, the default) or a simulated profile")
+    for flag in ("--rounds", "--episodes-per-round", "--demos", "--eval-episodes", "--workers",
+                 "--pretrain-updates", "--finetune-epochs"):
+        teach.add_argument(flag, type=positive_int)
+    teach.add_argument("--seed", type=seed_int)
+    teach.add_argument("--graphics", default="auto", help="auto | halfblock | sixel | kitty")
+    teach.add_argument("--theme", help="a theme from themes/ (default: the one you chose last)")
+    teach.add_argument("--sessions-dir", help="where sessions live")
+    teach.set_defaults(func=cmd_teach)
+
+    review = sub.add_parser("review", help="review sessions: rounds, episodes, frame playback")
+    review.add_argument("session", nargs="?", help="a session directory (default: the list)")
+    review.add_argument("--graphics", default="auto", help="auto | halfblock | sixel | kitty")
+    review.add_argument("--theme", help="a theme from themes/")
+    review.add_argument("--sessions-dir", help="where sessions live")
+    review.set_defaults(func=cmd_review)
+
+    show = sub.add_parser("show", help="watch the oracle perform the tasks (the default without a terminal)")
     show.add_argument("--task", type=task_name, action="append", help="task to show (repeatable; default all)")
     show.add_argument("--seed", type=seed_int, default=0)
     show.set_defaults(func=cmd_show)
@@ -790,7 +826,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
-        args = parser.parse_args(["show", *(argv or [])])
+        default = "teach" if sys.stdin.isatty() and sys.stdout.isatty() else "show"
+        args = parser.parse_args([default, *(argv or [])])
     try:
         return args.func(args)
     except AiaError as exc:

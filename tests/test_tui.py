@@ -647,7 +647,9 @@ def test_review_in_a_real_terminal(tmp_path):
     code = (f"from aia_tui.app import run_review; import sys; "
             f"sys.exit(run_review(sessions_dir={str(root)!r}, graphics='halfblock'))")
     env = f"AIA_SESSIONS_DIR={root} XDG_CONFIG_HOME={tmp_path} TERM=xterm-256color COLORTERM=truecolor"
-    command = f"cd {Path(__file__).parents[1]} && env {env} {sys.executable} -c \"{code}\"; echo EXIT=$?; sleep 5"
+    # COLUMNS/LINES from pytest's environment would override the pane's real size
+    command = f"cd {Path(__file__).parents[1]} && env -u COLUMNS -u LINES {env} {sys.executable} -c \"{code}\"; " \
+        "echo EXIT=$?; sleep 5"
 
     def tmux(*args: str) -> str:
         return subprocess.run(["tmux", *args], capture_output=True, text=True, check=True).stdout
@@ -663,11 +665,11 @@ def test_review_in_a_real_terminal(tmp_path):
 
     tmux("new-session", "-d", "-s", name, "-x", "100", "-y", "30", command)
     try:
-        pane = wait_for("tmux-session")
-        assert "Sessions" in pane and "finished" in pane and "^q Quit" in pane
+        for text in ("tmux-session", "finished", "^q Quit", "f1 Help"):
+            wait_for(text)
         tmux("send-keys", "-t", name, "Enter")
-        pane = wait_for("Success per round")
-        assert "Cumulative stage success" in pane
+        wait_for("Success per round")
+        wait_for("Cumulative stage success")
         tmux("send-keys", "-t", name, "q")
         wait_for("Quit AIA Studio?")
         tmux("send-keys", "-t", name, "y")

@@ -21,7 +21,7 @@ run_teach="import sys; from aia_tui.app import run_teach; sys.exit(run_teach(tas
 sessions_dir='$SESSIONS', graphics='halfblock', rounds=1, episodes_per_round=3, demos=2, eval_episodes=2, workers=1, \
 pretrain_updates=5, finetune_epochs=1))"
 tmux new-session -d -s "$NAME" -x 100 -y 30 \
-  "env XDG_CONFIG_HOME='$OUT' TERM=xterm-256color COLORTERM=truecolor $PY -c \"$run_teach\"; echo EXIT=\$?; sleep 30"
+  "env -u COLUMNS -u LINES XDG_CONFIG_HOME='$OUT' TERM=xterm-256color COLORTERM=truecolor $PY -c \"$run_teach\"; echo EXIT=\$?; sleep 30"
 trap 'tmux kill-session -t "$NAME" 2>/dev/null || true' EXIT
 
 pane() { tmux capture-pane -p -t "$NAME"; }
