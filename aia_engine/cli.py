@@ -522,26 +522,17 @@ def cmd_sessions(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    import time
+    from aia_engine.data.session import SessionSpec
+    from aia_engine.teach.sessions import create_session
 
-    from aia_engine.data.locations import sessions_dir
-    from aia_engine.data.session import Session, SessionSpec
-    from aia_engine.teach.methods import method
-    from aia_engine.teach.simulated import profile
-
-    m = method(args.method)
-    teacher_profile = profile(args.teacher)
     spec = SessionSpec(
-        task=args.task, method=m.name, teacher=teacher_profile.name, rounds=args.rounds,
+        task=args.task, method=args.method, teacher=args.teacher, rounds=args.rounds,
         episodes_per_round=args.episodes_per_round, initial_demos=args.demos, seed=args.seed,
         eval_episodes=args.eval_episodes, eval_workers=args.workers,
         pretrain_updates=args.pretrain_updates, finetune_epochs=args.finetune_epochs,
     )
-    path = Path(args.session) if args.session else sessions_dir(args.sessions_dir) / (
-        f"{time.strftime('%Y%m%d-%H%M%S')}-{spec.task}-{spec.method}-s{spec.seed}"
-    )
-    session = Session.create(path, spec, m.as_dict(), teacher_profile.as_dict())
-    console.print(f"session {path}")
+    session = create_session(spec, args.session, args.sessions_dir)
+    console.print(f"session {session.path}")
     return _drive(session)
 
 
@@ -586,7 +577,9 @@ def _drive(session) -> int:
 
     spec = session.spec
     m = method(spec.method)
-    if spec.teacher == "keyboard":
+    from aia_engine.teach.sessions import KEYBOARD
+
+    if spec.teacher == KEYBOARD:
         raise CliError(f"{session.path} is taught at the keyboard; continue it in the app: `aia teach`, then Resume")
     teacher = SimulatedHuman(profile(spec.teacher), corrects=m.protocol != "evaluative")
     columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),

@@ -56,7 +56,8 @@ from aia_engine.errors import AiaError
 from aia_engine.protocol import PROTOCOL_VERSION, Frame, MessageReader, MessageWriter, ProtocolError
 from aia_engine.teach.events import Abort, Bad, Good, Move, Release, TakeOver
 
-KEYBOARD = "keyboard"
+KEYBOARD = "keyboard"  # the keyboard teacher's name (teach/keyboard.py; imported late, it is heavy)
+
 SPEED_RANGE = (0.05, 1.0)  # slow motion only: 1.0 is real time
 ACCEPT_TIMEOUT_S = 60.0
 
@@ -88,27 +89,16 @@ class NewSession:
     sessions_dir: str | None = None
 
     def create(self):
-        from aia_engine.data.locations import sessions_dir
-        from aia_engine.data.session import Session, SessionSpec
-        from aia_engine.teach.keyboard import DEADMAN_S
-        from aia_engine.teach.methods import method
-        from aia_engine.teach.simulated import profile
+        from aia_engine.data.session import SessionSpec
+        from aia_engine.teach.sessions import create_session
 
-        m = method(self.method)
-        if self.teacher == KEYBOARD:
-            teacher_config = {"name": KEYBOARD, "deadman_s": DEADMAN_S}
-        else:
-            teacher_config = profile(self.teacher).as_dict()
         spec = SessionSpec(
-            task=self.task, method=m.name, teacher=self.teacher, rounds=self.rounds,
+            task=self.task, method=self.method, teacher=self.teacher, rounds=self.rounds,
             episodes_per_round=self.episodes_per_round, initial_demos=self.demos, seed=self.seed,
             eval_episodes=self.eval_episodes, eval_workers=self.workers,
             pretrain_updates=self.pretrain_updates, finetune_epochs=self.finetune_epochs,
         )
-        path = Path(self.session) if self.session else sessions_dir(self.sessions_dir) / (
-            f"{time.strftime('%Y%m%d-%H%M%S')}-{spec.task}-{spec.method}-s{spec.seed}"
-        )
-        return Session.create(path, spec, m.as_dict(), teacher_config)
+        return create_session(spec, self.session, self.sessions_dir)
 
 
 def listen(socket_path: Path) -> socket.socket:
