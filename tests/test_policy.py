@@ -93,9 +93,13 @@ def test_actor_carries_recurrent_state():
     again = actor.act(Observation(ep.frames[0], ep.proprio[0]))
     np.testing.assert_array_equal(first[0], again)
     # Stepwise acting equals running the whole sequence at once.
+    ck = actor.checkpoint
+    images = torch.from_numpy(ep.frames[:3]).permute(0, 3, 1, 2)[None]
+    proprio = torch.from_numpy(ck.proprio_norm.apply(ep.proprio[:3]))[None]
     with torch.no_grad():
-        batch = data.batch([0])
-    assert first[1].shape == (8,)
+        whole, _ = ck.policy(images, proprio)
+    expected = ck.action_norm.invert(whole[0].numpy())
+    np.testing.assert_allclose(np.stack(first)[:, :7], expected[:, :7], rtol=1e-4, atol=1e-6)
 
 
 @pytest.mark.parametrize("content", [b"", b"hello world", b"\x00" * 64])

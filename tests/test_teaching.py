@@ -18,7 +18,7 @@ from aia_engine.data.episode import load_episode
 from aia_engine.data.journal import read_journal
 from aia_engine.data.labels import Feedback, Source
 from aia_engine.data.lock import SessionLock, SessionLockedError
-from aia_engine.data.session import Session, SessionError
+from aia_engine.data.session import Session
 from aia_engine.tasks.env import TaskEnv
 from aia_engine.teach.methods import method, methods
 from aia_engine.teach.processing import build_training_set
