@@ -521,6 +521,7 @@ class EpisodeView:
             "interventions": record.interventions,
             "stages": [bool(s) for s in record.result.stages],
             "success": bool(record.result.success), "applied_move": applied_move,
+            "gripper": float(record.result.action[7]),  # so a take-over keeps the agent's grip
         }
 
     def status(self) -> dict:

@@ -99,7 +99,8 @@ def test_a_scripted_session_streams_in_order_to_the_end(tmp_path):
 def test_keyboard_take_over_move_release_labels_the_saved_episode(tmp_path):
     with EngineClient.start_new(**TINY, teacher="keyboard", sessions_dir=str(tmp_path)) as client:
         rec = Recorder(client)
-        rec.until(lambda m: m["type"] == "status" and m.get("phase") == "teaching" and "step" in m)
+        first = rec.until(lambda m: m["type"] == "status" and m.get("phase") == "teaching" and "step" in m)
+        assert first["gripper"] in (-1.0, 1.0)  # the commanded grip, for a take-over to keep
         client.pause(True)
         rec.status(paused=True)
         rec.collect(0.2)  # the step in flight
