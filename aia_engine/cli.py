@@ -252,7 +252,7 @@ def cmd_bench_eval(args: argparse.Namespace) -> int:
 def cmd_bench_retrain(args: argparse.Namespace) -> int:
     from aia_engine.bench.retrain import measure_retrain
 
-    r = measure_retrain(args.task, short_epochs=args.epochs, long_factor=args.long_factor)
+    r = measure_retrain(args.task, short_epochs=args.epochs, long_factor=args.long_factor, method=args.method)
     short, long = r["runs"]["short"], r["runs"]["long"]
     console.print(
         f"{r['task']}: fine-tuning on {r['episodes']['demos']} demonstrations + "
@@ -804,6 +804,7 @@ def build_parser() -> argparse.ArgumentParser:
     rt.add_argument("--task", type=task_name, default="pick_and_lift")
     rt.add_argument("--epochs", type=positive_int, default=15, help="epochs of the short schedule")
     rt.add_argument("--long-factor", type=positive_int, default=5, help="the long schedule's multiple")
+    rt.add_argument("--method", type=method_name, help="process the episodes as this method does (e.g. aia)")
     rt.add_argument("--json", help="also write the figures to this JSON file")
     rt.set_defaults(func=cmd_bench_retrain)
     oracle = bench_sub.add_parser("oracle", help="oracle success, plain and from perturbed states")

@@ -34,13 +34,24 @@ def record(task: str, seeds, perturb: bool) -> list:
         env.close()
 
 
-def measure_retrain(task: str = "pick_and_lift", short_epochs: int = 15, long_factor: int = 5) -> dict:
+def measure_retrain(
+    task: str = "pick_and_lift", short_epochs: int = 15, long_factor: int = 5, method: str | None = None
+) -> dict:
+    """``method`` (e.g. "aia") processes the episodes as that method does before training, so
+    its standardisation sets how many frames a retrain sees."""
     demos = record(task, range(0, 20), perturb=False)
     teaching = record(task, range(100, 110), perturb=True)
     held_out = record(task, range(200, 203), perturb=False) + record(task, range(300, 303), perturb=True)
 
     previous, _ = fit_policy(demos, TrainConfig(epochs=60, seed=0), val_fraction=0.0)
-    data = SequenceDataset(demos + teaching, proprio_norm=previous.proprio_norm, action_norm=previous.action_norm)
+    episodes, weights = demos + teaching, None
+    if method:
+        from aia_engine.teach.methods import method as method_named
+        from aia_engine.teach.processing import build_training_set
+
+        training = build_training_set(demos, teaching, method_named(method))
+        episodes, weights = training.episodes, training.weights
+    data = SequenceDataset(episodes, weights, proprio_norm=previous.proprio_norm, action_norm=previous.action_norm)
     val = SequenceDataset(held_out, proprio_norm=previous.proprio_norm, action_norm=previous.action_norm)
     before = evaluate_loss(previous.policy, val)
 
@@ -54,6 +65,7 @@ def measure_retrain(task: str = "pick_and_lift", short_epochs: int = 15, long_fa
                       "frames_per_s": round(report.frames_per_second, 1)}
     return {
         "task": task,
+        "method": method,
         "episodes": {"demos": len(demos), "teaching": len(teaching), "held_out": len(held_out)},
         "frames": data.total_frames,
         "val_loss_before": before,
