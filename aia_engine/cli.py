@@ -277,6 +277,15 @@ def cmd_bench_latency(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_compare(args: argparse.Namespace) -> int:
+    from aia_engine.bench.compare import compare_sessions, write_comparison
+
+    result = compare_sessions([Path(p) for p in args.sessions], _paper_results())
+    write_comparison(result, Path(args.out), args.note or "")
+    console.print(f"wrote {args.out} and {Path(args.out).with_suffix('.json')}")
+    return 0
+
+
 def _untrained_checkpoint(directory: Path, task: str) -> Path:
     import numpy as np
 
@@ -794,6 +803,11 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument("--out", default="docs/results", help="where bc_baselines.md and bc/ cells go")
     bc.add_argument("--work", help="demonstrations and checkpoints (default: the user cache)")
     bc.set_defaults(func=cmd_bench_bc)
+    cmp_ = bench_sub.add_parser("compare", help="success per round across sessions (BC-N, CEIL, AIA, ...)")
+    cmp_.add_argument("sessions", nargs="+", help="session directories")
+    cmp_.add_argument("--out", default="docs/results/first_comparison.md", help="Markdown file (JSON beside it)")
+    cmp_.add_argument("--note", help="a paragraph on the protocol, put above the table")
+    cmp_.set_defaults(func=cmd_bench_compare)
     lat = bench_sub.add_parser("latency", help="key press to the engine applying the motion")
     lat.add_argument("--presses", type=positive_int, default=60)
     lat.add_argument("--task", type=task_name, default="push_button")
