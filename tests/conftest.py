@@ -27,6 +27,12 @@ def make_episode(length: int = 6, stages: int = 3, scene: bool = True, seed: int
     )
 
 
+@pytest.fixture(autouse=True)
+def private_config(tmp_path_factory, monkeypatch):
+    """Tests never read or write the user's own settings (remembered theme and the like)."""
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("config")))
+
+
 @pytest.fixture
 def episode() -> Episode:
     return make_episode()
