@@ -543,7 +543,7 @@ def _log_line(text: str) -> None:
 
 
 def teacher_choice(text: str) -> str:
-    from aia_engine.cli import teacher_name
+    from aia_engine.cli.common import teacher_name
 
     return text if text == KEYBOARD else teacher_name(text)
 
@@ -556,7 +556,7 @@ def speed_factor(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from aia_engine.cli import method_name, positive_int, seed_int, task_name
+    from aia_engine.cli.common import method_name, positive_int, seed_int, task_name
 
     defaults = NewSession("", "")
     parser = argparse.ArgumentParser(

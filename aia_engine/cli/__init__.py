@@ -1,0 +1,47 @@
+"""`aia`: the studio's command line.
+
+Without a subcommand it opens the teaching app in a terminal (and, with no terminal, records
+one oracle episode per task and says how it went).
+Exit status: 0 done, 1 a problem with files or data, 2 bad usage (unknown names, bad numbers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from aia_engine.cli import app, bench, policy, tasks, teaching
+from aia_engine.cli.common import err_console
+from aia_engine.errors import AiaError
+
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The `aia` parser, each module adding its own commands (in the order `aia --help` lists them)."""
+    parser = argparse.ArgumentParser(prog="aia", description="AIA Teaching Studio")
+    from aia_engine import __version__
+
+    parser.add_argument("--version", action="version", version=f"aia {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in (app, tasks, policy, teaching, bench):
+        module.add_parsers(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        default = "teach" if sys.stdin.isatty() and sys.stdout.isatty() else "show"
+        args = parser.parse_args([default, *(argv or [])])
+    try:
+        return args.func(args)
+    except AiaError as exc:
+        from rich.markup import escape
+
+        err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+        return 1
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        return 130
