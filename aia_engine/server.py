@@ -89,14 +89,11 @@ class NewSession:
     sessions_dir: str | None = None
 
     def create(self):
-        from aia_engine.data.session import SessionSpec
-        from aia_engine.teach.sessions import create_session
+        from aia_engine.teach.sessions import create_session, spec_from_options
 
-        spec = SessionSpec(
-            task=self.task, method=self.method, teacher=self.teacher, rounds=self.rounds,
-            episodes_per_round=self.episodes_per_round, initial_demos=self.demos, seed=self.seed,
-            eval_episodes=self.eval_episodes, eval_workers=self.workers,
-            pretrain_updates=self.pretrain_updates, finetune_epochs=self.finetune_epochs,
+        spec = spec_from_options(
+            self.task, self.method, self.teacher, self.rounds, self.episodes_per_round, self.demos, self.seed,
+            self.eval_episodes, self.workers, self.pretrain_updates, self.finetune_epochs,
         )
         return create_session(spec, self.session, self.sessions_dir)
 

@@ -70,14 +70,11 @@ def cmd_sessions(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from aia_engine.data.session import SessionSpec
-    from aia_engine.teach.sessions import create_session
+    from aia_engine.teach.sessions import create_session, spec_from_options
 
-    spec = SessionSpec(
-        task=args.task, method=args.method, teacher=args.teacher, rounds=args.rounds,
-        episodes_per_round=args.episodes_per_round, initial_demos=args.demos, seed=args.seed,
-        eval_episodes=args.eval_episodes, eval_workers=args.workers,
-        pretrain_updates=args.pretrain_updates, finetune_epochs=args.finetune_epochs,
+    spec = spec_from_options(
+        args.task, args.method, args.teacher, args.rounds, args.episodes_per_round, args.demos, args.seed,
+        args.eval_episodes, args.workers, args.pretrain_updates, args.finetune_epochs,
     )
     session = create_session(spec, args.session, args.sessions_dir)
     console.print(f"session {session.path}")

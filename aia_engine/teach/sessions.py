@@ -18,6 +18,18 @@ def default_session_path(spec: SessionSpec, root: str | None = None) -> Path:
     return sessions_dir(root) / f"{time.strftime('%Y%m%d-%H%M%S')}-{spec.task}-{spec.method}-s{spec.seed}"
 
 
+def spec_from_options(
+    task: str, method: str, teacher: str, rounds: int, episodes_per_round: int, demos: int, seed: int,
+    eval_episodes: int, workers: int, pretrain_updates: int, finetune_epochs: int,
+) -> SessionSpec:
+    """A spec from the options of `aia run` (and of the engine process, which takes the same)."""
+    return SessionSpec(
+        task=task, method=method, teacher=teacher, rounds=rounds, episodes_per_round=episodes_per_round,
+        initial_demos=demos, seed=seed, eval_episodes=eval_episodes, eval_workers=workers,
+        pretrain_updates=pretrain_updates, finetune_epochs=finetune_epochs,
+    )
+
+
 def create_session(spec: SessionSpec, path: str | None = None, root: str | None = None) -> Session:
     """A new session for ``spec`` at ``path`` (default: a new directory under the sessions root).
 
