@@ -120,6 +120,14 @@ def test_method_weights_follow_the_paper_and_ceil(tmp_path):
     aia = build_training_set([], [ep], method("aia"))
     assert aia.episodes[0].length == 150 and len(aia.weights[0]) == 150
     assert aia.alpha == 0.8  # F_cor >= 0.3 with an agent that is always wrong
+    # Standardised to the demonstrations' median length (here 3 fake demos of 20, 30, 41 steps).
+    demos = [
+        replace(ep, **{k: getattr(ep, k)[:n] for k in ("frames", "proprio", "actions", "stages")},
+                source=np.full(n, Source.DEMO), feedback=np.full(n, Feedback.GOOD), scene_frames=None)
+        for n in (20, 30, 41)
+    ]
+    by_demos = build_training_set(demos, [ep], method("aia-len-demos"))
+    assert [e.length for e in by_demos.episodes] == [30, 30, 30, 30]
     # Delay compensation on the recorded time line: the first 10 steps of each correction
     # segment weigh nothing, the rest alpha.
     delayed = replace(method("ceil"), delay_truncation=10)

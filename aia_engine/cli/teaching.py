@@ -31,7 +31,7 @@ def cmd_methods(args: argparse.Namespace) -> int:
         alpha = f"{m.alpha_value:g}" if m.alpha == "constant" else m.alpha.replace("correction_", "")
         table.add_row(
             m.name, m.protocol, "+".join(trains), alpha if m.use_corrections else "-",
-            str(m.delay_truncation), f"{short_variant(m.standardise)} {m.length}" if m.standardise else "-",
+            str(m.delay_truncation), f"{short_variant(m.standardise)} {'demos' if m.length_from_demos else m.length}" if m.standardise else "-",
         )
     console.print(table)
     for m in methods().values():

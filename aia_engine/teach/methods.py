@@ -11,7 +11,9 @@ Adding a method is adding an entry to ``METHODS``. Each sets:
   corrections together weigh as much as all other training steps, as intervention-weighted
   regression balances them);
 - ``delay_truncation``: steps dropped at the start of each correction segment;
-- ``standardise``: a trajectory standardisation variant (or none) and its ``length``;
+- ``standardise``: a trajectory standardisation variant (or none) and its ``length``, or, with
+  ``length_from_demos``, the median length of the session's initial demonstrations (a fixed 150
+  steps stretches 25-step episodes six-fold, and the policy learns to move six times slower);
 - ``sirius``: down-weight the agent steps just before each take-over.
 """
 
@@ -35,6 +37,7 @@ class Method:
     delay_truncation: int = 0
     standardise: str | None = None
     length: int = 150
+    length_from_demos: bool = False
     sirius: bool = False
 
     def as_dict(self) -> dict:
@@ -87,6 +90,10 @@ def _ablations() -> dict[str, Method]:
         out[f"aia-{protocol}"] = replace(
             aia, name=f"aia-{protocol}", description=f"AIA with {protocol} guidance", protocol=protocol
         )
+    out["aia-len-demos"] = replace(
+        aia, name="aia-len-demos", length_from_demos=True,
+        description="AIA standardising to the median length of the initial demonstrations, not 150 steps",
+    )
     out["aia-sirius"] = replace(
         aia, name="aia-sirius", description="AIA plus Sirius-style down-weighting before take-overs", sirius=True
     )

@@ -92,12 +92,21 @@ def episode_weights(episode: Episode, method: Method, alpha: float) -> np.ndarra
     return weights
 
 
-def standardised(episode: Episode, weights: np.ndarray, method: Method) -> tuple[Episode, np.ndarray]:
+def standard_length(method: Method, demos: Sequence[Episode]) -> int:
+    """The length every trajectory is resampled to: the method's, or the demonstrations' median."""
+    if method.length_from_demos and demos:
+        return max(2, int(round(float(np.median([ep.length for ep in demos])))))
+    return method.length
+
+
+def standardised(
+    episode: Episode, weights: np.ndarray, method: Method, length: int
+) -> tuple[Episode, np.ndarray]:
     if method.standardise is None:
         return episode, weights
     arrays = {name: getattr(episode, name) for name in ("frames", "proprio", "actions", "source", "feedback", "stages")}
     arrays["weights"] = weights
-    out = standardise(arrays, method.length, method.standardise).arrays
+    out = standardise(arrays, length, method.standardise).arrays
     resampled = replace(
         episode, scene_frames=None, **{k: out[k] for k in ("frames", "proprio", "actions", "source", "feedback", "stages")}
     )
@@ -107,13 +116,14 @@ def standardised(episode: Episode, weights: np.ndarray, method: Method) -> tuple
 def build_training_set(demos: Sequence[Episode], teaching: Sequence[Episode], method: Method) -> TrainingSet:
     counts = sum((FeedbackCounts.of(ep) for ep in teaching), FeedbackCounts())
     alpha = alpha_for(method, counts, sum(ep.length for ep in demos))
+    length = standard_length(method, demos)
     episodes, weights = [], []
     for ep in demos:
-        e, w = standardised(ep, np.ones(ep.length, np.float32), method)
+        e, w = standardised(ep, np.ones(ep.length, np.float32), method, length)
         episodes.append(e)
         weights.append(w)
     for ep in teaching:
-        e, w = standardised(ep, episode_weights(ep, method, alpha), method)
+        e, w = standardised(ep, episode_weights(ep, method, alpha), method, length)
         episodes.append(e)
         weights.append(w)
     return TrainingSet(episodes, weights, alpha, counts)
