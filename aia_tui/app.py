@@ -29,6 +29,7 @@ from aia_tui.messages import EngineStartFailed, EngineStarted
 from aia_tui.safe_text import plain
 from aia_tui.settings import (
     CHECKOUT_THEMES,
+    INSTALLED_THEMES,
     DEFAULT_THEME,
     SETTINGS_FILE,
     Settings,
@@ -86,7 +87,7 @@ class AiaApp(App[int]):
         self.catalog_loader = catalog_loader
         self.client = None
         self.failed = False
-        themes, self.theme_problems = read_themes(theme_dirs or [CHECKOUT_THEMES, config_dir() / "themes"])
+        themes, self.theme_problems = read_themes(theme_dirs or [INSTALLED_THEMES, CHECKOUT_THEMES, config_dir() / "themes"])
         for t in themes:
             self.register_theme(t)
         self.settings_path = settings_path or config_dir() / SETTINGS_FILE

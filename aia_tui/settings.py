@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -18,6 +19,8 @@ APP_NAME = "aia-studio"
 SETTINGS_FILE = "tui.json"
 DEFAULT_THEME = "dark"
 CHECKOUT_THEMES = Path(__file__).resolve().parents[1] / "themes"
+# Where a (non-editable) install puts the same files: pyproject's data-files.
+INSTALLED_THEMES = Path(sys.prefix) / "share" / APP_NAME / "themes"
 _THEME_FIELDS = {f.name for f in fields(Theme)}
 
 

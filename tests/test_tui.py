@@ -623,6 +623,21 @@ def test_unknown_theme_lists_the_valid_ones(root, capsys):
     assert "unknown theme 'neon'; valid themes:" in err and "high-contrast" in err and "light" in err
 
 
+def test_an_install_carries_every_theme_of_the_checkout():
+    """A non-editable install has no checkout: pyproject's data-files put themes/ where the app
+    looks (INSTALLED_THEMES), so each theme file must be matched by those patterns."""
+    import tomllib
+
+    from aia_tui.settings import APP_NAME, CHECKOUT_THEMES, INSTALLED_THEMES
+
+    root = CHECKOUT_THEMES.parent
+    data_files = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["data-files"]
+    patterns = data_files[f"share/{APP_NAME}/themes"]
+    shipped = {p for pattern in patterns for p in root.glob(pattern)}
+    assert shipped == set(CHECKOUT_THEMES.glob("*.toml")) and len(shipped) >= 3
+    assert INSTALLED_THEMES.parts[-3:] == ("share", APP_NAME, "themes")
+
+
 def test_timeline_groups_steps_by_what_matters_most():
     assert bucket(["agent", "agent", "bad", "agent"], 2) == ["agent", "bad"]
     assert bucket(["agent", "operator", "idle", "agent"], 2) == ["operator", "idle"]

@@ -6,6 +6,12 @@ of the batch and an ``LSTMCell`` (NCHW convolutions). The project's step keeps f
 runs the encoder once over every frame of the batch in channels-last layout and the fused
 ``nn.LSTM`` over the sequence. Both have the same layers and parameters and see the same data;
 they are timed alternately in one process, and the medians compared.
+
+The convolutions bound what any training step of this network can reach: ``conv_bound`` times
+the three convolutions alone (forward and backward, channels-last, the same frames) on two
+threads, and on one thread with half the frames, doubled, as two single-threaded processes
+would run them at best. Their ratio to the naive loop is the most a better step could gain
+without faster convolution kernels.
 """
 
 from __future__ import annotations
@@ -48,13 +54,46 @@ class ThroughputResult:
     repeats: int
     naive_frames_per_s: float
     project_frames_per_s: float
+    conv_bound_frames_per_s: dict[str, float]
 
     @property
     def ratio(self) -> float:
         return self.project_frames_per_s / self.naive_frames_per_s
 
+    @property
+    def bound_ratio(self) -> float:
+        return max(self.conv_bound_frames_per_s.values()) / self.naive_frames_per_s
+
     def as_dict(self) -> dict:
-        return {**self.__dict__, "ratio": round(self.ratio, 2)}
+        return {**self.__dict__, "ratio": round(self.ratio, 2), "bound_ratio": round(self.bound_ratio, 2)}
+
+
+def conv_bound(frames: torch.Tensor, repeats: int, threads: int = 2) -> dict[str, float]:
+    """Frames/s of the encoder's convolutions alone, forward and backward (see the module doc)."""
+    conv = ConvLSTMPolicy().encoder.conv
+    images = frames.reshape(-1, *frames.shape[2:]).contiguous(memory_format=torch.channels_last).float()
+
+    def rate(x: torch.Tensor, n_threads: int) -> float:
+        torch.set_num_threads(n_threads)
+
+        def step() -> None:
+            conv.zero_grad(set_to_none=True)
+            conv(x).sum().backward()
+
+        step()
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            step()
+            times.append(time.perf_counter() - t0)
+        return len(x) / float(np.median(times))
+
+    out = {
+        f"{threads}_threads": rate(images, threads),
+        f"{threads}_processes_of_1_thread": threads * rate(images[: len(images) // threads], 1),
+    }
+    torch.set_num_threads(threads)
+    return out
 
 
 def measure_throughput(batch_size: int = 16, steps: int = 150, repeats: int = 5, threads: int = 2, seed: int = 0) -> ThroughputResult:
@@ -102,6 +141,7 @@ def measure_throughput(batch_size: int = 16, steps: int = 150, repeats: int = 5,
         repeats=repeats,
         naive_frames_per_s=n / float(np.median(timings["naive"])),
         project_frames_per_s=n / float(np.median(timings["ours"])),
+        conv_bound_frames_per_s=conv_bound(frames, repeats, threads),
     )
 
 
