@@ -94,6 +94,8 @@ def test_a_scripted_session_streams_in_order_to_the_end(tmp_path):
     assert [f.step for f in wrist] == sorted(f.step for f in wrist)
     demo = load_episode(tmp_path / os.listdir(tmp_path)[0] / "episodes" / "demo_00000.npz")
     assert demo.scene_frames is None  # the scene camera is for the operator, not the demos
+    taught = load_episode(tmp_path / os.listdir(tmp_path)[0] / "episodes" / "r01_e00000.npz")
+    assert taught.scene_frames is not None and len(taught.scene_frames) == taught.length  # for playback
 
 
 def test_keyboard_take_over_move_release_labels_the_saved_episode(tmp_path):

@@ -1,8 +1,10 @@
-"""A comparison table from finished sessions: success per round for each task, method and seed.
+"""A comparison table from any finished sessions (`aia run`): success per round for each task,
+method and seed. A sweep's report (bench/sweep/report.py) does the same for a sweep's cells,
+with figures; this is for sessions run by hand.
 
 Round 0 of every session is BC on its N demonstrations, so a CEIL or AIA session also gives the
-BC-N baseline of its seed (labelled ``bc-N``). Means over seeds carry a 95% t interval; the paper's figures sit
-beside ours where it quotes them (Table I for BC-20 and CEIL by rounds, Fig. 7's text for AIA).
+BC-N baseline of its seed (labelled ``bc-N``). Means over seeds carry a 95% t interval; the
+paper's figures sit beside ours where it has them (bench/sweep/paper.py).
 """
 
 from __future__ import annotations
@@ -11,29 +13,17 @@ import json
 from collections import defaultdict
 from pathlib import Path
 
+from aia_engine.bench.sweep.paper import paper_success
 from aia_engine.data.atomic import write_bytes_atomic
 from aia_engine.data.export import summarise_session
 from aia_engine.stats import mean_interval
 
 
-def paper_figure(paper: dict | None, task: str, method: str, round_: int) -> float | None:
-    if not paper:
-        return None
-    table = paper.get("table_I_baselines", {})
-    row, columns = table.get(task), table.get("columns", [])
-    bc_column = method.replace("-", "_")  # bc-20 -> the paper's bc_20
-    if row and method.startswith("bc-") and bc_column in columns:
-        return row[columns.index(bc_column)]
-    key = {1: "ceil_1_iter", 2: "ceil_2_iters", 3: "ceil_3_iters"}.get(round_)
-    if row and method == "ceil" and key in columns:
-        return row[columns.index(key)]
-    if method == "aia" and round_ == 3:
-        return paper.get("figure_7_overall_quoted_in_text", {}).get(task, {}).get("aia")
-    return None
-
-
 def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:
-    cells: dict[tuple[str, str], dict[int, list[float]]] = defaultdict(lambda: defaultdict(list))
+    """Rows per (task, method, round), one value per seed: sessions of one seed that share
+    round 0 (as a sweep's cells do) count it once."""
+    cells: dict[tuple[str, str, int], dict[int, float]] = defaultdict(dict)
+    meta: dict[tuple[str, str, int], tuple[str, int, bool]] = {}
     for path in sessions:
         summary = summarise_session(path)
         s = summary["settings"]
@@ -42,14 +32,18 @@ def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:
             if r.get("success_rate") is None:
                 continue
             label = f"bc-{s['initial_demos']}" if r["round"] == 0 else method
-            cells[(task, label)][r["round"]].append(r["success_rate"])
+            key = (task, label, r["round"])
+            cells[key].setdefault(s["seed"], r["success_rate"])
+            base_method = "bc" if r["round"] == 0 else method
+            meta[key] = (base_method, s["initial_demos"], r["round"] == s["rounds"])
     rows = []
-    for (task, method), by_round in sorted(cells.items()):
-        for round_, values in sorted(by_round.items()):
-            mean, lo, hi = mean_interval(values)
-            rows.append({"task": task, "method": method, "round": round_, "seeds": len(values),
-                         "success_rates": values, "mean": mean, "interval95": [lo, hi],
-                         "paper": paper_figure(paper, task, method, round_)})
+    for (task, method, round_), by_seed in sorted(cells.items()):
+        values = [by_seed[seed] for seed in sorted(by_seed)]
+        mean, lo, hi = mean_interval(values)
+        base_method, demos, final = meta[(task, method, round_)]
+        rows.append({"task": task, "method": method, "round": round_, "seeds": len(values),
+                     "success_rates": values, "mean": mean, "interval95": [lo, hi],
+                     "paper": paper_success(paper, task, base_method, demos, round_, final)})
     return {"sessions": [str(p) for p in sessions], "rows": rows}
 
 

@@ -1,4 +1,5 @@
-"""The benchmarks: `aia bench step`, `policy`, `eval`, `bc`, `compare`, `latency`, `retrain`, `oracle`."""
+"""The benchmarks: `aia bench step`, `policy`, `eval`, `compare`, `latency`, `retrain`,
+`oracle`, and the sweeps that reproduce the paper: `sweep`, `report`, `presets`, `scaling`."""
 
 from __future__ import annotations
 
@@ -6,8 +7,8 @@ import argparse
 from pathlib import Path
 
 from aia_engine.cli.common import (
-    _all_tasks, _paper_results, _write_json, console, err_console, method_name, positive_float,
-    positive_int, seed_int, task_name,
+    CliError, _all_tasks, _paper_results, _write_json, console, err_console, method_name,
+    positive_float, positive_int, seed_int, task_name, teacher_name,
 )
 
 
@@ -149,21 +150,249 @@ def _untrained_checkpoint(directory: Path, task: str) -> Path:
     return path
 
 
-def cmd_bench_bc(args: argparse.Namespace) -> int:
-    import platformdirs
+# -- sweeps --------------------------------------------------------------------------------
 
-    from aia_engine.bench.bc import DEMO_COUNTS, BCProtocol, run_cell, write_report
+SWEEP_SETTINGS = (
+    "demos", "rounds", "episodes_per_round", "eval_episodes", "teacher", "pretrain_updates",
+    "finetune_epochs",
+)
+DEFAULT_SWEEP_DIR = "sweeps"
 
-    protocol = BCProtocol(updates=args.updates, eval_episodes=args.episodes, workers=args.workers, seed=args.seed)
-    out = Path(args.out)
-    work = Path(args.work) if args.work else Path(platformdirs.user_cache_dir("aia-studio")) / "bench-bc"
-    cells = []
-    for task in args.task or _all_tasks():
-        for n in args.demos or DEMO_COUNTS:
-            cells.append(run_cell(task, n, out / "bc", work, protocol, lambda m: console.print(m)))
-            write_report(cells, _paper_results(), out / "bc_baselines.md", protocol)
-    console.print(f"wrote {out / 'bc_baselines.md'}")
+
+def _say(text: str) -> None:
+    console.print(text, markup=False, highlight=False)
+
+
+def _usage_error(text: str) -> int:
+    from rich.markup import escape
+
+    err_console.print(f"[bold red]error:[/] {escape(text)}", highlight=False, soft_wrap=True)
+    return 2
+
+
+def _load_sweep(args: argparse.Namespace):
+    """The sweep named on the command line, with the command line's overrides."""
+    from aia_engine.bench.sweep.config import Overrides, load_sweep
+
+    settings = {k: getattr(args, k) for k in SWEEP_SETTINGS if getattr(args, k) is not None}
+    return load_sweep(
+        args.sweep,
+        Overrides(tasks=args.tasks, methods=args.methods, seeds=args.seeds, settings=settings),
+    )
+
+
+def cmd_bench_sweep(args: argparse.Namespace) -> int:
+    import os
+
+    from aia_engine.bench.sweep.config import SweepConfigError
+    from aia_engine.bench.sweep.executors import import_ray, make_executor
+    from aia_engine.bench.sweep.run import cell_resources, run_sweep
+    from aia_engine.bench.sweep.store import SweepStore
+    from aia_engine.teach.loop import Resources
+
+    try:
+        sweep = _load_sweep(args)
+    except SweepConfigError as exc:
+        return _usage_error(str(exc))
+    if args.ray_address and args.executor != "ray":
+        return _usage_error("--ray-address needs --executor ray")
+    store = SweepStore(Path(args.dir))
+    if args.dry_run:
+        return _print_plan(sweep, store)
+    workers = args.workers or os.cpu_count() or 1
+    if args.executor == "ray":
+        import_ray()
+        resources = Resources(train_threads=1, eval_workers=args.eval_workers or 1)
+    else:
+        resources = cell_resources(workers, args.eval_workers)
+    executor = make_executor(args.executor, workers, args.ray_address, args.retries)
+    where = f" at {args.ray_address}" if args.ray_address else f", {workers} worker(s)"
+    _say(
+        f"sweep {sweep.name}: {len(sweep.cells)} cells, {len(sweep.bases)} shared round-0 base(s), "
+        f"into {store.path}; {args.executor}{where}, per cell {resources.train_threads} training "
+        f"thread and {resources.eval_workers} evaluation worker(s)"
+    )
+    outcome = run_sweep(sweep, store, executor, resources, _say)
+    _say(
+        f"{sweep.name}: {len(outcome.ran)} cells run, {len(outcome.skipped)} skipped (finished "
+        f"earlier), {len(outcome.copied)} copied (same configuration), {len(outcome.failed)} "
+        f"failed, in {outcome.seconds:.0f} s"
+    )
+    if outcome.failed:
+        for job, error in outcome.failed.items():
+            err_console.print(f"failed: {job}: {error}", markup=False, highlight=False)
+        err_console.print("run the same command again to retry them; finished cells are kept")
+        return 1
+    _say(f"report: aia bench report {store.path}")
     return 0
+
+
+def _print_plan(sweep, store) -> int:
+    from rich.table import Table
+
+    from aia_engine.bench.sweep.plan import plan_sweep
+
+    plan = plan_sweep(sweep, store)
+    state = {c.id: "finished" for c in plan.finished}
+    state.update({c.id: f"copy of {r['id']}" for c, r in plan.copies})
+    for leader, followers in plan.followers.items():
+        state[leader] = "to run"
+        state.update({f.id: f"copy of {leader} when it ends" for f in followers})
+    table = Table(title=f"{sweep.name}: {len(sweep.cells)} cells", title_justify="left")
+    for col in ("cell", "settings", "shared round 0", "state"):
+        table.add_column(col)
+    for c in sweep.cells:
+        settings = ", ".join(f"{k} {v}" for k, v in c.settings)
+        table.add_row(c.id, settings, c.base.id, state[c.id])
+    console.print(table)
+    return 0
+
+
+def cmd_bench_presets(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from aia_engine.bench.sweep.config import load_sweep, preset_names
+
+    table = Table(title="Sweep presets (`aia bench sweep PRESET`)", title_justify="left")
+    counts = ("cells", "shared bases", "tasks", "seeds")
+    for col in ("preset", *counts, "methods", "what"):
+        table.add_column(col, justify="right" if col in counts else "left")
+    for name in preset_names():
+        sweep = load_sweep(name)
+        cells = sweep.cells
+        table.add_row(
+            name, str(len(cells)), str(len(sweep.bases)), str(len({c.task for c in cells})),
+            str(len({c.seed for c in cells})), ", ".join(dict.fromkeys(c.method for c in cells)),
+            sweep.description,
+        )
+    console.print(table)
+    return 0
+
+
+def cmd_bench_report(args: argparse.Namespace) -> int:
+    from aia_engine.bench.sweep.report import collect_pages, write_report
+
+    missing = [d for d in args.sweep_dirs if not (Path(d) / "sweeps").is_dir()]
+    if missing:
+        raise CliError(
+            f"{', '.join(missing)}: not a sweep directory (no sweeps/ in it); "
+            "run `aia bench sweep` first"
+        )
+    pages = collect_pages([Path(d) for d in args.sweep_dirs], args.sweep)
+    if not pages:
+        raise CliError(f"no sweep named {', '.join(args.sweep)} in {', '.join(args.sweep_dirs)}")
+    for path in write_report(pages, Path(args.out), _paper_results()):
+        _say(f"wrote {path}")
+    return 0
+
+
+def cmd_bench_scaling(args: argparse.Namespace) -> int:
+    from aia_engine.bench.sweep.config import SweepConfigError
+    from aia_engine.bench.sweep.executors import import_ray
+    from aia_engine.bench.sweep.scaling import measure_scaling
+
+    try:
+        sweep = _load_sweep(args)
+    except SweepConfigError as exc:
+        return _usage_error(str(exc))
+    if any(name == "ray" for name, _ in args.runs):
+        import_ray()
+    result = measure_scaling(sweep, Path(args.dir), args.runs, _say)
+    for run in result["runs"]:
+        incomplete = "" if run["complete"] else " (INCOMPLETE)"
+        _say(
+            f"{run['executor']} with {run['workers']} worker(s): {run['seconds']:.1f} s, "
+            f"speed-up {run['speedup']:.2f}x{incomplete}"
+        )
+    differing = result["cells_differing"]
+    _say("results identical across runs" if not differing
+         else f"results differ in {len(differing)} cell(s): {', '.join(differing)}")
+    _write_json(args.json, result)
+    return 0
+
+
+def _names(kind: str):
+    """An argparse type: a comma-separated list of valid ``kind`` names (tasks or methods)."""
+    check = task_name if kind == "task" else method_name
+
+    def parse(text: str) -> tuple[str, ...]:
+        return tuple(check(part.strip()) for part in text.split(",") if part.strip())
+
+    return parse
+
+
+def _seeds(text: str) -> tuple[int, ...]:
+    return tuple(seed_int(part.strip()) for part in text.split(",") if part.strip())
+
+
+def _runs(text: str):
+    from aia_engine.bench.sweep.scaling import parse_runs
+
+    try:
+        return parse_runs(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _add_selection(p: argparse.ArgumentParser) -> None:
+    """What `sweep` and `scaling` take: the sweep, and overrides of its cells and settings."""
+    p.add_argument("sweep", metavar="PRESET_OR_TOML",
+                   help="a preset (`aia bench presets`) or a sweep TOML file")
+    p.add_argument("--tasks", type=_names("task"), help="only these tasks (comma-separated)")
+    p.add_argument("--methods", type=_names("method"),
+                   help="only the cells of these methods (comma-separated)")
+    p.add_argument("--seeds", type=_seeds, help="these seeds instead (comma-separated, e.g. 0,1)")
+    p.add_argument("--demos", type=positive_int, help="initial demonstrations, for every cell")
+    p.add_argument("--rounds", type=positive_int)
+    p.add_argument("--episodes-per-round", type=positive_int)
+    p.add_argument("--eval-episodes", type=positive_int, help="evaluation episodes per checkpoint")
+    p.add_argument("--teacher", type=teacher_name, help="simulated teacher profile")
+    p.add_argument("--pretrain-updates", type=positive_int)
+    p.add_argument("--finetune-epochs", type=positive_int)
+
+
+def _add_sweep_parsers(bench_sub: argparse._SubParsersAction) -> None:
+    from aia_engine.bench.sweep.executors import EXECUTORS
+    from aia_engine.bench.sweep.scaling import DEFAULT_RUNS
+
+    sw = bench_sub.add_parser(
+        "sweep", help="run a sweep of teaching sessions (resumable: finished cells are kept)"
+    )
+    _add_selection(sw)
+    sw.add_argument("--dir", default=DEFAULT_SWEEP_DIR,
+                    help=f"sweep directory (default ./{DEFAULT_SWEEP_DIR}; presets run into one "
+                    "directory share the cells they have in common)")
+    sw.add_argument("--executor", choices=EXECUTORS, default="local",
+                    help="local processes (default) or Ray")
+    sw.add_argument("--workers", type=positive_int, help="cells at once (default: the cores)")
+    sw.add_argument("--eval-workers", type=positive_int,
+                    help="evaluation processes per cell (default: cores/workers locally; 1 on Ray)")
+    sw.add_argument("--ray-address", help="join this Ray cluster (default: a local Ray instance)")
+    sw.add_argument("--retries", type=int, default=2,
+                    help="Ray: times a job is retried when its worker dies")
+    sw.add_argument("--dry-run", action="store_true", help="list the cells and their state only")
+    sw.set_defaults(func=cmd_bench_sweep)
+
+    rep = bench_sub.add_parser("report", help="tables and figures of sweeps, beside the paper's")
+    rep.add_argument("sweep_dirs", nargs="+", metavar="SWEEPDIR", help="sweep directories")
+    rep.add_argument("--out", default="docs/results", help="where the Markdown, JSON and SVG go")
+    rep.add_argument("--sweep", action="append",
+                     help="only this sweep (repeatable; default: every sweep run into SWEEPDIR)")
+    rep.set_defaults(func=cmd_bench_report)
+
+    pre = bench_sub.add_parser("presets", help="the sweep presets and their cell counts")
+    pre.set_defaults(func=cmd_bench_presets)
+
+    sc = bench_sub.add_parser(
+        "scaling", help="wall time of one sweep on 1 and 2 local workers and on Ray"
+    )
+    _add_selection(sc)
+    sc.add_argument("--dir", required=True, help="a new directory; each run gets its own in it")
+    default_runs = ",".join(f"{n}:{w}" for n, w in DEFAULT_RUNS)
+    sc.add_argument("--runs", type=_runs, default=list(DEFAULT_RUNS),
+                    help=f"EXECUTOR:WORKERS,... (default {default_runs})")
+    sc.add_argument("--json", help="also write the figures to this JSON file")
+    sc.set_defaults(func=cmd_bench_scaling)
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
@@ -186,16 +415,6 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     bev.add_argument("--episodes", type=positive_int, default=8)
     bev.add_argument("--json", help="also write the figures to this JSON file")
     bev.set_defaults(func=cmd_bench_eval)
-    bc = bench_sub.add_parser("bc", help="BC baselines with 10/20/100 demonstrations (resumable)")
-    bc.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
-    bc.add_argument("--demos", type=positive_int, action="append", help="demonstration counts (default 10, 20, 100)")
-    bc.add_argument("--updates", type=positive_int, default=500, help="gradient updates per cell")
-    bc.add_argument("--episodes", type=positive_int, default=50, help="evaluation episodes per cell")
-    bc.add_argument("--workers", type=positive_int, default=2)
-    bc.add_argument("--seed", type=seed_int, default=0)
-    bc.add_argument("--out", default="docs/results", help="where bc_baselines.md and bc/ cells go")
-    bc.add_argument("--work", help="demonstrations and checkpoints (default: the user cache)")
-    bc.set_defaults(func=cmd_bench_bc)
     cmp_ = bench_sub.add_parser("compare", help="success per round across sessions (BC-N, CEIL, AIA, ...)")
     cmp_.add_argument("sessions", nargs="+", help="session directories")
     cmp_.add_argument("--out", default="docs/results/first_comparison.md", help="Markdown file (JSON beside it)")
@@ -220,3 +439,4 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     oracle.add_argument("--seed", type=seed_int, default=0)
     oracle.add_argument("--json", help="also write the figures to this JSON file")
     oracle.set_defaults(func=cmd_bench_oracle)
+    _add_sweep_parsers(bench_sub)

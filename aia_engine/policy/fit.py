@@ -6,6 +6,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from aia_engine.data.episode import Episode, episode_files, load_episode
 from aia_engine.errors import AiaError
@@ -71,6 +72,8 @@ def fit_policy(
     )
     held = list(val_episodes) if val_episodes is not None else [episodes[i] for i in val_idx]
     val = SequenceDataset(held, proprio_norm=data.proprio_norm, action_norm=data.action_norm) if held else None
+    if init is None:
+        torch.manual_seed(config.seed)  # the initial weights too, whatever the process ran before
     policy = init if init is not None else ConvLSTMPolicy()
     report = train(policy, data, config, val, progress)
     meta = {

@@ -75,13 +75,28 @@ def episode_summary(episode) -> dict:
     }
 
 
+@dataclass(frozen=True)
+class Resources:
+    """How much of the machine a session may use; not part of the session.
+
+    Evaluation gives the same outcomes with any number of workers; the training threads change
+    only the order of floating-point sums. A sweep running several sessions side by side gives
+    each one thread and as many evaluation workers as its share of the cores.
+    """
+
+    train_threads: int = TrainConfig.threads
+    eval_workers: int | None = None  # None: the session's own ``eval_workers``
+
+
 def run_session(
-    session: Session, teacher: Teacher, progress: Progress | None = None, scene_camera: bool = False
+    session: Session, teacher: Teacher, progress: Progress | None = None,
+    scene_camera: bool = False, resources: Resources = Resources(),
 ) -> None:
     """Run (or resume) ``session`` to its end.
 
     ``scene_camera`` renders the scene view during teaching episodes (an operator needs it to
-    steer); demonstrations are recorded without it either way, so their files do not change.
+    steer) and saves it in their files, for the review screen's playback; demonstrations are
+    recorded without it either way, so their files do not change.
     """
     progress = progress or Progress()
     spec = session.spec
@@ -99,9 +114,9 @@ def run_session(
                 teach_env = TaskEnv(spec.task, scene_camera=True)
             _demonstrations(session, env, state, progress)
             if 0 not in state.trained:
-                _pretrain(session, progress)
+                _pretrain(session, progress, resources)
             if 0 not in state.evaluated:
-                _evaluate(session, 0, progress)
+                _evaluate(session, 0, progress, resources)
             rounds = spec.rounds if method.protocol != "none" else 0
             for r in range(1, rounds + 1):
                 state = session.state()
@@ -113,7 +128,8 @@ def run_session(
                     seed = teach_seed(spec.seed, (r - 1) * spec.episodes_per_round + k)
                     progress.episode_start(r, k)
                     episode = run_teaching_episode(
-                        teach_env, actor, teacher, seed, method.protocol, on_step=progress.episode_step
+                        teach_env, actor, teacher, seed, method.protocol,
+                        scene_frames=scene_camera, on_step=progress.episode_step,
                     )
                     episode.info["round"] = r
                     path = session.episode_path(r, k)
@@ -122,9 +138,9 @@ def run_session(
                     session.journal.append("episode_saved", round=r, index=k, file=str(path.relative_to(session.path)), **summary)
                     progress.episode_done(r, k, summary)
                 if r not in session.state().trained:
-                    _finetune(session, r, method, progress)
+                    _finetune(session, r, method, progress, resources)
                 if r not in session.state().evaluated:
-                    _evaluate(session, r, progress)
+                    _evaluate(session, r, progress, resources)
             session.journal.append("finished")
         finally:
             env.close()
@@ -155,12 +171,12 @@ def _load_demos(session: Session) -> list:
     return [load_episode(session.demo_path(i)) for i in range(session.spec.initial_demos)]
 
 
-def _pretrain(session: Session, progress: Progress) -> None:
+def _pretrain(session: Session, progress: Progress, resources: Resources) -> None:
     spec = session.spec
     demos = _load_demos(session)
     batches = max(1, int(np.ceil(len(demos) / TrainConfig().batch_size)))
     epochs = max(1, int(np.ceil(spec.pretrain_updates / batches)))
-    config = TrainConfig(epochs=epochs, seed=spec.seed)
+    config = TrainConfig(epochs=epochs, seed=spec.seed, threads=resources.train_threads)
     progress.message(f"pre-training on {len(demos)} demonstrations ({epochs} epochs)")
     progress.phase("training", 0, epochs)
     t0 = time.perf_counter()
@@ -176,7 +192,9 @@ def _pretrain(session: Session, progress: Progress) -> None:
     )
 
 
-def _finetune(session: Session, round_: int, method, progress: Progress) -> None:
+def _finetune(
+    session: Session, round_: int, method, progress: Progress, resources: Resources
+) -> None:
     spec = session.spec
     previous = load_checkpoint(session.checkpoint_path(round_ - 1))
     demos = _load_demos(session)
@@ -186,7 +204,9 @@ def _finetune(session: Session, round_: int, method, progress: Progress) -> None
         for k in range(spec.episodes_per_round)
     ]
     training = build_training_set(demos, teaching, method)
-    config = TrainConfig(epochs=spec.finetune_epochs, seed=spec.seed + round_)
+    config = TrainConfig(
+        epochs=spec.finetune_epochs, seed=spec.seed + round_, threads=resources.train_threads
+    )
     progress.message(
         f"round {round_}: fine-tuning on {len(training.episodes)} episodes, alpha {training.alpha:.2f}"
     )
@@ -208,7 +228,7 @@ def _finetune(session: Session, round_: int, method, progress: Progress) -> None
     )
 
 
-def _evaluate(session: Session, round_: int, progress: Progress) -> None:
+def _evaluate(session: Session, round_: int, progress: Progress, resources: Resources) -> None:
     spec = session.spec
     checkpoint = session.checkpoint_path(round_)
     done = [0]
@@ -220,7 +240,8 @@ def _evaluate(session: Session, round_: int, progress: Progress) -> None:
     progress.message(f"round {round_}: evaluating on {spec.eval_episodes} held-out episodes")
     progress.phase("evaluating", round_, spec.eval_episodes)
     report = evaluate(
-        spec.task, checkpoint, spec.eval_episodes, seed=spec.seed, workers=spec.eval_workers,
+        spec.task, checkpoint, spec.eval_episodes, seed=spec.seed,
+        workers=resources.eval_workers or spec.eval_workers,
         exclude_seeds=load_checkpoint(checkpoint).training_seeds, progress=tick,
     )
     record = report.as_dict()

@@ -1,0 +1,120 @@
+"""A sweep directory: every cell's session and result, the shared round-0 sessions, the sweeps
+run into it.
+
+    SWEEP/
+      lock                      held by the one `aia bench sweep` writing here
+      runs.jsonl                one line per run: sweep, executor, workers, cells, wall time
+      sweeps/NAME.json          the cells of sweep NAME as last run (the report reads these)
+      shared/TASK/sS-dN-HASH/
+        session/                a base session: demonstrations, BC pre-training, evaluation
+        log.txt                 what it said while it ran
+      cells/TASK/METHOD/sS[-HASH]/
+        session/                the cell's teaching session (its round 0 linked from shared/)
+        result.json             written atomically when the cell is done: a cell with one is
+                                finished, and a re-run skips it
+        log.txt                 what the cell's session said while it ran
+
+Cells are keyed by id, not by sweep, so presets run into one directory share every cell they
+have in common (table2's cells are fig7's).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from aia_engine.bench.sweep.config import Base, Cell, Sweep
+from aia_engine.data.atomic import write_bytes_atomic
+from aia_engine.data.journal import Journal, read_journal
+from aia_engine.data.lock import SessionLock
+from aia_engine.errors import AiaError
+
+RESULT = "result.json"
+RESULT_SCHEMA = 1
+
+
+class StoreError(AiaError):
+    pass
+
+
+class SweepStore:
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+
+    # -- layout --------------------------------------------------------------------------
+
+    def cell_dir(self, cell_id: str) -> Path:
+        return self.path / "cells" / cell_id
+
+    def session_path(self, cell_id: str) -> Path:
+        return self.cell_dir(cell_id) / "session"
+
+    def result_path(self, cell_id: str) -> Path:
+        return self.cell_dir(cell_id) / RESULT
+
+    def base_dir(self, base: Base) -> Path:
+        return self.path / "shared" / base.id
+
+    def base_session_path(self, base: Base) -> Path:
+        return self.base_dir(base) / "session"
+
+    def manifest_path(self, name: str) -> Path:
+        return self.path / "sweeps" / f"{name}.json"
+
+    # -- results -------------------------------------------------------------------------
+
+    def result(self, cell_id: str) -> dict | None:
+        """The finished cell's result, or None when it has not finished."""
+        path = self.result_path(cell_id)
+        try:
+            return json.loads(path.read_text())
+        except FileNotFoundError:
+            return None
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise StoreError(
+                f"{path} is damaged (not valid JSON); delete it to run the cell again"
+            ) from None
+
+    def write_result(self, cell: Cell, result: dict) -> None:
+        path = self.result_path(cell.id)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_bytes_atomic(path, (json.dumps(result, indent=2) + "\n").encode())
+
+    def finished_by_work(self) -> dict[str, dict]:
+        """Finished results by what they computed (see ``Cell.work_key``), the first of each."""
+        out: dict[str, dict] = {}
+        for path in sorted((self.path / "cells").glob(f"**/{RESULT}")):
+            result = json.loads(path.read_text())
+            if not result.get("same_configuration_as"):
+                out.setdefault(result["work"], result)
+        return out
+
+    # -- sweeps --------------------------------------------------------------------------
+
+    def lock(self) -> SessionLock:
+        """One writer per sweep directory (the session lock, on the directory)."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        return SessionLock(self.path)
+
+    def write_manifest(self, sweep: Sweep) -> None:
+        path = self.manifest_path(sweep.name)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_bytes_atomic(path, (json.dumps(sweep.as_dict(), indent=2) + "\n").encode())
+
+    def manifests(self) -> list[dict]:
+        return [json.loads(p.read_text()) for p in sorted((self.path / "sweeps").glob("*.json"))]
+
+    def record_run(self, **fields) -> None:
+        Journal(self.path / "runs.jsonl").append("run", **fields)
+
+    def runs(self) -> list[dict]:
+        path = self.path / "runs.jsonl"
+        return read_journal(path).events if path.exists() else []
+
+    @staticmethod
+    def log(directory: Path, text: str) -> None:
+        """A line in ``directory``/log.txt: where a long cell stands (`tail -f` it)."""
+        directory.mkdir(parents=True, exist_ok=True)
+        with open(directory / "log.txt", "a") as f:
+            f.write(f"{time.strftime('%H:%M:%S')} {text}\n")

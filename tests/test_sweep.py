@@ -1,0 +1,361 @@
+"""`aia bench sweep`: presets expand to the cells the paper's tables need, bad input is refused,
+a tiny sweep shares round 0 and writes results, a killed sweep resumes without redoing
+finished cells, and the report's figures are exact and render."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from aia_engine.bench.sweep.config import Overrides, load_sweep, parse_sweep, preset_names
+from aia_engine.bench.sweep.executors import LocalExecutor
+from aia_engine.bench.sweep.report import aggregate, cell_labels, collect_pages, md, write_report
+from aia_engine.bench.sweep.run import run_sweep
+from aia_engine.bench.sweep.scaling import parse_runs
+from aia_engine.bench.sweep.store import SweepStore
+from aia_engine.cli import main
+from aia_engine.data.journal import read_journal
+from aia_engine.data.session import Session, SessionError
+from aia_engine.teach.loop import Resources
+from aia_engine.teach.sessions import create_from_base
+
+TINY = """
+tasks = ["push_button"]
+seeds = [0]
+methods = {methods}
+
+[settings]
+demos = 2
+rounds = 1
+episodes_per_round = 1
+eval_episodes = 2
+pretrain_updates = 2
+finetune_epochs = 1
+"""
+SVG = "{http://www.w3.org/2000/svg}"
+
+
+def tiny_sweep(tmp_path, methods) -> Path:
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY.format(methods=json.dumps(methods)))
+    return path
+
+
+# -- configuration -------------------------------------------------------------------------
+
+
+def test_presets_expand_to_the_cells_the_paper_needs():
+    counts = {name: len(load_sweep(name).cells) for name in preset_names()}
+    assert counts == {"fig6a": 15, "fig6b": 21, "fig6c": 9, "fig6d": 6, "fig7": 108, "quick": 12,
+                      "table1": 72, "table2": 54, "teachers": 54}
+    table1 = load_sweep("table1", Overrides(tasks=("push_button",), seeds=(0,)))
+    # Readable, stable ids: the protocol's cells have no hash, the others a hash of what differs.
+    assert [c.id for c in table1.cells] == [
+        "push_button/bc/s0-3517f1d0", "push_button/bc/s0", "push_button/bc/s0-4a6ce8a4",
+        "push_button/ceil/s0",
+    ]
+    assert [c.setting["demos"] for c in table1.cells] == [10, 20, 100, 20]
+    assert "rounds" not in table1.cells[0].setting  # BC never teaches: teaching settings are not its
+    # BC-20 and CEIL of a seed share one round 0; BC-10 and BC-100 have their own.
+    assert len({c.base for c in table1.cells}) == 3 and table1.cells[1].base == table1.cells[3].base
+    # Presets run into one directory share cells: the headline table's cells are Fig. 7's.
+    fig7 = {c.id for c in load_sweep("fig7").cells}
+    assert {c.id for c in load_sweep("table2").cells} <= fig7
+    assert {c.id for c in table1.cells} & fig7 == {"push_button/bc/s0", "push_button/ceil/s0"}
+    # The ablation point that is AIA itself is one computation under two names.
+    trunc10 = next(c for c in load_sweep("fig6b").cells if c.method == "aia-trunc-10" and c.seed == 0)
+    aia = next(c for c in load_sweep("fig7").cells if c.id == "take_lid_off_saucepan/aia/s0")
+    assert trunc10.work_key() == aia.work_key() and trunc10.id != aia.id
+    teachers = load_sweep("teachers", Overrides(tasks=("push_button",), seeds=(0,)))
+    assert [c.setting["teacher"] for c in teachers.cells] == ["expert", "typical", "novice"]
+    assert [c.spec(1).teacher for c in teachers.cells] == ["expert", "typical", "novice"]
+
+
+def test_command_line_overrides_change_the_cells_they_touch():
+    sweep = load_sweep("table2", Overrides(seeds=(0, 1), methods=("aia",), settings={"eval_episodes": 20}))
+    assert len(sweep.cells) == 6 * 2
+    assert {c.method for c in sweep.cells} == {"aia"} and {c.seed for c in sweep.cells} == {0, 1}
+    assert all(c.spec(1).eval_episodes == 20 for c in sweep.cells)
+    assert all(c.id.startswith(f"{c.task}/aia/s{c.seed}-") for c in sweep.cells)
+    data = {"tasks": ["push_button"], "methods": ["ceil"], "settings": {"rounds": [1, 2]}}
+    grid = parse_sweep(data, "t", "test")
+    assert [c.setting["rounds"] for c in grid.cells] == [1, 2] and len({c.id for c in grid.cells}) == 2
+
+
+@pytest.mark.parametrize("text, problem", [
+    ('tasks = ["push_button"\nseeds = [0]\n', "line 2"),
+    ('tasks = ["juggle"]\nmethods = ["aia"]\n', "unknown task 'juggle'; valid tasks: pick_and_lift"),
+    ('tasks = ["push_button"]\nmethods = ["magic"]\n', "unknown method 'magic'; valid methods: bc"),
+    ('methods = ["aia"]\n[settings]\ndemo = 3\n', "unknown key(s) demo; valid keys: demos"),
+    ('methods = ["aia"]\n[settings]\nteacher = "genius"\n', "unknown teacher profile 'genius'"),
+    ('methods = ["aia"]\n[settings]\nrounds = 0\n', "rounds must be a whole number >= 1"),
+])
+def test_a_bad_sweep_file_is_refused_naming_file_and_problem(tmp_path, capsys, text, problem):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main(["bench", "sweep", str(path), "--dir", str(tmp_path / "sw")]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err.replace("\n", "") and problem in err.replace("\n", "")
+    assert not (tmp_path / "sw").exists()
+
+
+def test_unknown_preset_and_executor_exit_2_listing_valid_values(tmp_path, capsys):
+    assert main(["bench", "sweep", "tabel1", "--dir", str(tmp_path / "sw")]) == 2
+    assert "unknown preset 'tabel1'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        main(["bench", "sweep", "quick", "--executor", "slurm"])
+    assert info.value.code == 2 and "choose from 'local', 'ray'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        main(["bench", "sweep", "quick", "--tasks", "push_button,juggle"])
+    assert info.value.code == 2 and "unknown task 'juggle'" in capsys.readouterr().err
+    assert main(["bench", "presets"]) == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in preset_names())
+    assert parse_runs("local:1, local:2,ray:2") == [("local", 1), ("local", 2), ("ray", 2)]
+    with pytest.raises(SystemExit) as info:
+        main(["bench", "scaling", "quick", "--dir", str(tmp_path / "m"), "--runs", "local:0"])
+    assert info.value.code == 2 and "is not EXECUTOR:WORKERS" in capsys.readouterr().err
+
+
+# -- running -------------------------------------------------------------------------------
+
+TINY_METHODS = ["bc", "ceil", "aia", "aia-trunc-10"]
+
+
+def sweep_cli(toml: Path, directory: Path, *flags: str) -> int:
+    return main(["bench", "sweep", str(toml), "--dir", str(directory), *flags])
+
+
+@pytest.fixture(scope="module")
+def tiny_local(tmp_path_factory):
+    """The tiny sweep run once on one local worker: (its file, its directory, what it said)."""
+    root = tmp_path_factory.mktemp("tiny")
+    toml = tiny_sweep(root, TINY_METHODS)
+    lines: list[str] = []
+    sweep = load_sweep(str(toml))
+    outcome = run_sweep(sweep, SweepStore(root / "sw"), LocalExecutor(1), Resources(1, 1), lines.append)
+    assert outcome.complete, outcome.failed
+    return toml, root / "sw", "\n".join(lines)
+
+
+def test_tiny_sweep_shares_round_0_and_writes_results(tiny_local, tmp_path, capsys):
+    toml, directory, said = tiny_local
+    sweep = load_sweep(str(toml))
+    ids = [c.id for c in sweep.cells]
+    results = {i: json.loads((directory / "cells" / i / "result.json").read_text()) for i in ids}
+    assert [r["final_round"] for r in results.values()] == [0, 1, 1, 1]
+    assert all(len(r["rounds"][0]["stage_rates"]) == 3 for r in results.values())
+    # aia-trunc-10 is AIA under another name: copied from it, not computed again.
+    trunc = results[ids[3]]
+    assert trunc["same_configuration_as"] == ids[2] and trunc["rounds"] == results[ids[2]]["rounds"]
+    assert not (directory / "cells" / ids[3] / "session").exists() and f"copied {ids[3]}" in said
+    # One pre-training: the base trained round 0; each cell links its checkpoint, repeats its events.
+    base_dir = directory / "shared" / sweep.cells[0].base.id
+    base = Session.open(base_dir / "session")
+    round0 = ("demo_saved", "trained", "evaluated")
+    base_events = [e for e in read_journal(base.journal.path).events if e["event"] in round0]
+    checkpoint = base.checkpoint_path(0)
+    for i in ids[:3]:
+        session = Session.open(directory / "cells" / i / "session")
+        events = read_journal(session.journal.path).events
+        assert [e for e in events if e["event"] in round0 and e.get("round", 0) == 0] == base_events
+        assert [e["event"] for e in events].count("shared_round_0") == 1
+        assert session.checkpoint_path(0).read_bytes() == checkpoint.read_bytes()
+        assert os.stat(session.checkpoint_path(0)).st_ino == os.stat(checkpoint).st_ino
+    assert (base_dir / "log.txt").read_text().count("pre-training") == 1
+    assert not any("pre-training" in (directory / "cells" / i / "log.txt").read_text() for i in ids[1:3])
+    # Round 0 belongs to its settings: a session with other demonstrations cannot start from it.
+    other = load_sweep(str(toml), Overrides(settings={"demos": 3})).cells[1]
+    with pytest.raises(SessionError, match="initial_demos differ"):
+        create_from_base(other.spec(1), tmp_path / "other", base)
+    # Run again from the command line: everything is skipped and nothing rewritten.
+    before = {i: (directory / "cells" / i / "result.json").read_bytes() for i in ids}
+    assert sweep_cli(toml, directory, "--workers", "1") == 0
+    out = capsys.readouterr().out
+    assert all(f"skipped {i} (finished earlier)" in out for i in ids)
+    assert {i: (directory / "cells" / i / "result.json").read_bytes() for i in ids} == before
+    report = tmp_path / "report"
+    assert main(["bench", "report", str(directory), "--out", str(report)]) == 0
+    names = sorted(p.name for p in report.iterdir())
+    assert names == ["tiny-heatmap.svg", "tiny-rounds.svg", "tiny.json", "tiny.md"]
+    data = json.loads((report / "tiny.json").read_text())
+    assert data["labels"] == ["bc-2", "ceil", "aia", "aia-trunc-10"] and data["cells"]["finished"] == 4
+    for svg in ("tiny-heatmap.svg", "tiny-rounds.svg"):
+        assert ET.parse(report / svg).getroot().tag == f"{SVG}svg"
+
+
+def test_a_killed_sweep_resumes_without_redoing_finished_cells(tmp_path):
+    toml = tiny_sweep(tmp_path, ["ceil", "hg_dagger"])
+    directory = tmp_path / "sw"
+    command = [sys.executable, "-m", "aia_engine.cli", "bench", "sweep", str(toml), "--dir",
+               str(directory), "--workers", "1", "--eval-workers", "1"]
+    ids = [c.id for c in load_sweep(str(toml)).cells]
+    results = [directory / "cells" / i / "result.json" for i in ids]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 240
+    while not any(r.exists() for r in results):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.stdout.read()
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    finished = {r: (r.read_bytes(), r.stat().st_mtime_ns) for r in results if r.exists()}
+    assert len(finished) < len(results), "the sweep ended before it could be killed"
+    time.sleep(0.5)  # its worker dies with it (and would otherwise hold a session lock)
+    rerun = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)
+    assert rerun.returncode == 0, rerun.stdout + rerun.stderr
+    for r, before in finished.items():
+        assert (r.read_bytes(), r.stat().st_mtime_ns) == before
+        assert f"skipped {r.parent.relative_to(directory / 'cells')} (finished earlier)" in rerun.stdout
+    assert all(r.exists() for r in results)
+    for i in ids:
+        events = read_journal(directory / "cells" / i / "session" / "journal.jsonl").events
+        keys = [(e["event"], e.get("round"), e.get("index")) for e in events]
+        assert len(keys) == len(set(keys)), f"{i}: an event was journaled twice"
+        assert events[-1]["event"] == "finished"
+
+
+def test_ray_executor_computes_what_the_local_one_does(tiny_local, tmp_path):
+    pytest.importorskip("ray")
+    import torch
+
+    from aia_engine.policy.checkpoint import load_checkpoint
+
+    toml, local, _ = tiny_local
+    ray_dir = tmp_path / "ray"
+    assert sweep_cli(toml, ray_dir, "--executor", "ray", "--workers", "2") == 0
+    for cell in load_sweep(str(toml)).cells:
+        a, b = (json.loads((d / "cells" / cell.id / "result.json").read_text()) for d in (local, ray_dir))
+        assert [r["success_rate"] for r in a["rounds"]] == [r["success_rate"] for r in b["rounds"]]
+        assert [r["stage_rates"] for r in a["rounds"]] == [r["stage_rates"] for r in b["rounds"]]
+        if "same_configuration_as" in a:
+            continue
+        # The same weights, bit for bit: where a cell runs does not change what it learns.
+        final = f"checkpoints/round_{a['final_round']:02d}.safetensors"
+        wa, wb = (load_checkpoint(d / "cells" / cell.id / "session" / final).policy.state_dict()
+                  for d in (local, ray_dir))
+        assert all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+def test_ray_executor_missing_names_the_extra(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` fails, as when it is not installed
+    assert sweep_cli(Path("quick"), tmp_path / "sw", "--executor", "ray") == 1
+    assert "pip install 'aia-studio[ray]'" in capsys.readouterr().err
+
+
+# -- the report ----------------------------------------------------------------------------
+
+STAGES = ["correct trajectory", "approach button", "press correctly"]
+
+
+def synthetic_sweep(directory: Path, name: str = "demo", description: str = "") -> None:
+    """A sweep directory holding results with known success rates (no simulation)."""
+    finals = {  # (task, method) -> final success per seed 0, 1, 2
+        ("push_button", "bc"): [0.1, 0.2, 0.3],
+        ("push_button", "ceil"): [0.2, 0.4, 0.6],
+        ("push_button", "aia"): [0.5, 0.7, 0.9],
+        ("close_microwave", "bc"): [0.5, 0.5, 0.5],
+        ("close_microwave", "ceil"): [0.6, 0.8, 0.7],
+        ("close_microwave", "aia"): [0.5, 0.6, 0.7],
+    }
+    cells = []
+    for (task, method), rates in finals.items():
+        for seed, final in enumerate(rates):
+            settings = {"demos": 20, "eval_episodes": 50, "pretrain_updates": 500}
+            if method != "bc":
+                settings.update(rounds=2, episodes_per_round=10, teacher="typical", finetune_epochs=15)
+            cell = {"id": f"{task}/{method}/s{seed}", "task": task, "method": method, "seed": seed,
+                    "settings": settings}
+            cells.append(cell)
+            bc = finals[(task, "bc")][seed]
+            path = [bc] if method == "bc" else [bc, (bc + final) / 2, final]
+            rounds = [
+                {"round": r, "success_rate": v, "stage_names": STAGES, "stage_rates": [1.0, (1 + v) / 2, v],
+                 "eval_episodes": 50, "interventions_per_episode": 1.0 if r else 0.0}
+                for r, v in enumerate(path)
+            ]
+            result = {**cell, "rounds": rounds, "final_round": len(path) - 1, "work": cell["id"]}
+            (directory / "cells" / cell["id"]).mkdir(parents=True)
+            (directory / "cells" / cell["id"] / "result.json").write_text(json.dumps(result))
+    missing = {"id": "push_button/eva/s0", "task": "push_button", "method": "eva", "seed": 0,
+               "settings": {"demos": 20, "rounds": 2}}
+    manifest = {"name": name, "description": description, "source": "test", "report": {"stages": True},
+                "cells": [*cells, missing]}
+    (directory / "sweeps").mkdir(parents=True)
+    (directory / "sweeps" / f"{name}.json").write_text(json.dumps(manifest))
+
+
+PAPER_FILE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "paper_results.json"
+PAPER = json.loads(PAPER_FILE.read_text()) if PAPER_FILE.exists() else None
+
+
+def test_report_means_intervals_and_verdicts_are_exact(tmp_path):
+    synthetic_sweep(tmp_path)
+    page = collect_pages([tmp_path])[0]
+    data = aggregate(page, PAPER)
+    rows = {(r["task"], r["label"], r["round"]): r for r in data["rows"]}
+    ceil = rows[("push_button", "ceil", 2)]
+    # Student t with 2 degrees of freedom (4.303) over three seeds: 0.4 +- 4.303 * 0.2 / sqrt(3).
+    assert ceil["mean"] == pytest.approx(0.4) and ceil["seeds"] == [0, 1, 2]
+    assert ceil["interval95"] == pytest.approx([0.0, 0.4 + 4.303 * 0.2 / 3**0.5])  # clipped below at 0
+    aia = rows[("push_button", "aia", 2)]
+    assert aia["mean"] == pytest.approx(0.7)
+    assert aia["interval95"] == pytest.approx([0.7 - 4.303 * 0.2 / 3**0.5, 1.0])  # clipped above at 1
+    assert aia["stage_means"] == pytest.approx([1.0, 0.85, 0.7])
+    assert rows[("push_button", "ceil", 1)]["mean"] == pytest.approx(0.3)  # halfway from BC, per seed
+    assert data["columns"] == [["bc-20", 0], ["ceil", 2], ["aia", 2]]
+    assert data["cells"] == {"total": 19, "finished": 18, "missing": ["push_button/eva/s0"]}
+    verdicts = {c["task"]: c for c in data["aia_vs_ceil"]}
+    assert verdicts["push_button"]["differences"] == pytest.approx([0.3, 0.3, 0.3])
+    assert verdicts["push_button"]["interval95"] == pytest.approx([0.3, 0.3])
+    assert verdicts["close_microwave"]["mean_difference"] == pytest.approx(-0.1)
+    write_report([page], tmp_path / "out", PAPER)
+    text = (tmp_path / "out" / "demo.md").read_text()
+    assert ("push\\_button: AIA 70%, CEIL 40%: +30 (95% interval +30 to +30) over 3 seeds; "
+            "AIA is better than CEIL here.") in text
+    assert "close\\_microwave: AIA 60%, CEIL 70%: -10" in text and "AIA does not beat CEIL here" in text
+    if PAPER:
+        # The paper beside ours: Table I's CEIL after 2 rounds, BC-20, Fig. 7's AIA, Table II.
+        assert ceil["paper"] == 77 and rows[("push_button", "bc-20", 0)]["paper"] == 25 and aia["paper"] == 88
+        assert "40% (0%–90%) · paper 77%" in text
+        assert aia["paper_stages"] == [
+            ["correct trajectory", 100], ["approach button", 100], ["press correctly", 96],
+        ]
+    assert "## Cumulative stage success (Table II form)" in text
+    assert "push\\_button/eva/s0" in text.split("## Cells not finished")[1]
+
+
+def test_report_escapes_text_and_its_svgs_are_well_formed(tmp_path):
+    name = 'x<y>&"z"'
+    synthetic_sweep(tmp_path, name=name, description="a <b>bold</b> | [link](http://e) *claim*")
+    written = write_report(collect_pages([tmp_path]), tmp_path / "out", PAPER)
+    names = sorted(p.name for p in written)
+    assert names == ["x-y-z-heatmap.svg", "x-y-z-rounds.svg", "x-y-z.json", "x-y-z.md"]
+    markdown = (tmp_path / "out" / "x-y-z.md").read_text()
+    assert "<b>" not in markdown and "\\<b\\>bold\\</b\\> \\| \\[link\\](http://e) \\*claim\\*" in markdown
+    heatmap = ET.parse(tmp_path / "out" / "x-y-z-heatmap.svg").getroot()
+    assert heatmap.find(f"{SVG}title").text.startswith(name)
+    numbers = [t.text for t in heatmap.iter(f"{SVG}text")]
+    assert "70" in numbers and "40" in numbers  # push_button AIA and CEIL, in percent
+    rects = [r for r in heatmap.iter(f"{SVG}rect")]
+    assert len(rects) == 1 + 2 * 3 + 10  # background, tasks x columns, colour bar
+    curves = ET.parse(tmp_path / "out" / "x-y-z-rounds.svg").getroot()
+    assert len(list(curves.iter(f"{SVG}polyline"))) == 2 * 2  # CEIL and AIA on two tasks; BC is a level
+    assert md("a|b_c") == "a\\|b\\_c"
+
+
+def test_labels_name_what_varies_within_a_method():
+    cells = [
+        {"id": "a", "method": "bc", "settings": {"demos": 10}},
+        {"id": "b", "method": "bc", "settings": {"demos": 20}},
+        {"id": "c", "method": "aia", "settings": {"demos": 20, "teacher": "expert"}},
+        {"id": "d", "method": "aia", "settings": {"demos": 20, "teacher": "novice"}},
+        {"id": "e", "method": "ceil", "settings": {"demos": 20, "teacher": "novice"}},
+    ]
+    assert cell_labels(cells) == {"a": "bc-10", "b": "bc-20", "c": "aia (teacher expert)",
+                                  "d": "aia (teacher novice)", "e": "ceil"}
