@@ -52,6 +52,7 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
+from aia_engine.data.atomic import DiskFullError
 from aia_engine.errors import AiaError
 from aia_engine.protocol import PROTOCOL_VERSION, Frame, MessageReader, MessageWriter, ProtocolError
 from aia_engine.teach.events import Abort, Bad, Good, Move, Release, TakeOver
@@ -194,6 +195,10 @@ class Engine:
         except SessionStopped:
             _log_line(f"stopped: {self.stop_reason}")
             return self._finished(complete=False, reason=self.stop_reason)
+        except DiskFullError as exc:
+            where = f"session {self.session.path}" if self.session else "the new session"
+            return self._fail(f"{where} stopped: {exc}. Everything saved before is intact; free some space, "
+                              "then resume it")
         except AiaError as exc:
             return self._fail(str(exc))
         except Exception as exc:

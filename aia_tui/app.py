@@ -110,7 +110,7 @@ class AiaApp(App[int]):
 
     def on_mount(self) -> None:
         for problem in self.theme_problems:
-            self.notify(problem, title="theme not loaded", severity="warning", markup=False)
+            self.notify(plain(problem), title="theme not loaded", severity="warning", markup=False)
         defaults = {**self.engine_options, **(self.start_options or {})}
         if self.review_target:
             self.push_screen(ReviewScreen(self.review_target if isinstance(self.review_target, Path) else None))

@@ -92,3 +92,12 @@ def test_train_on_a_directory_without_episodes(tmp_path, capsys):
     assert main(["train", str(tmp_path), "--out", str(tmp_path / "x.safetensors")]) == 1
     assert "holds no episode files" in capsys.readouterr().err
     assert not (tmp_path / "x.safetensors").exists()
+
+
+def test_the_command_line_parses_without_importing_torch_or_pybullet():
+    """`aia --help` and every parse must stay instant: the heavy engine loads only to run."""
+    code = "from aia_engine.cli import build_parser; build_parser().parse_args(['bench', 'sweep', 'quick'])"
+    out = subprocess.run([sys.executable, "-X", "importtime", "-c", code],
+                         capture_output=True, text=True, check=True).stderr
+    loaded = {line.rsplit("|", 1)[-1].strip().split(".")[0] for line in out.splitlines()}
+    assert not loaded & {"torch", "pybullet"}

@@ -159,7 +159,10 @@ def test_sigkill_at_random_moments_then_resume_loses_and_repeats_nothing(tmp_pat
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         kills += 1
-        proc = run_cli("resume", str(path))
+        if (path / "session.json").exists():
+            proc = run_cli("resume", str(path))
+        else:  # killed before the session was created: nothing to resume yet
+            proc = run_cli("run", *TINY, "--method", "ceil", "--session", str(path))
     assert proc.wait(timeout=300) == 0, proc.stderr.read()
     check_session(path)
     assert kills >= 3

@@ -16,7 +16,7 @@ from pathlib import Path
 from aia_engine.bench.sweep.paper import paper_success
 from aia_engine.data.atomic import write_bytes_atomic
 from aia_engine.data.export import summarise_session
-from aia_engine.stats import mean_interval
+from aia_engine.bench.sweep.report import clipped_interval
 
 
 def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:
@@ -39,7 +39,7 @@ def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:
     rows = []
     for (task, method, round_), by_seed in sorted(cells.items()):
         values = [by_seed[seed] for seed in sorted(by_seed)]
-        mean, lo, hi = mean_interval(values)
+        mean, lo, hi = clipped_interval(values)
         base_method, demos, final = meta[(task, method, round_)]
         rows.append({"task": task, "method": method, "round": round_, "seeds": len(values),
                      "success_rates": values, "mean": mean, "interval95": [lo, hi],

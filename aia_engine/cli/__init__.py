@@ -10,8 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from aia_engine.cli import app, bench, policy, tasks, teaching
-from aia_engine.cli.common import err_console
+from aia_engine.cli import app, bench, doctor, policy, tasks, teaching
+from aia_engine.cli.common import err_console, literal
 from aia_engine.errors import AiaError
 
 __all__ = ["build_parser", "main"]
@@ -24,7 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"aia {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in (app, tasks, policy, teaching, bench):
+    for module in (app, tasks, policy, teaching, doctor, bench):
         module.add_parsers(sub)
     return parser
 
@@ -38,9 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except AiaError as exc:
-        from rich.markup import escape
-
-        err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+        err_console.print(f"[bold red]error:[/] {literal(exc)}", highlight=False, soft_wrap=True)
         return 1
     except KeyboardInterrupt:
         err_console.print("interrupted")

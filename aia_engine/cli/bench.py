@@ -352,8 +352,7 @@ def _add_selection(p: argparse.ArgumentParser) -> None:
 
 
 def _add_sweep_parsers(bench_sub: argparse._SubParsersAction) -> None:
-    from aia_engine.bench.sweep.executors import EXECUTORS
-    from aia_engine.bench.sweep.scaling import DEFAULT_RUNS
+    from aia_engine.bench.sweep.config import DEFAULT_SCALING_RUNS as DEFAULT_RUNS, EXECUTORS
 
     sw = bench_sub.add_parser(
         "sweep", help="run a sweep of teaching sessions (resumable: finished cells are kept)"

@@ -20,6 +20,16 @@ class CliError(AiaError):
     """A problem the user can fix; the message says what and how. Exit status 1."""
 
 
+def literal(text: object) -> str:
+    """Untrusted text (names, notes, labels, paths, messages) as Rich markup that prints it as it
+    is: control characters shown as escapes (\\x1b), square brackets never read as tags."""
+    from rich.markup import escape
+
+    from aia_engine.text import visible
+
+    return escape(visible(text))
+
+
 # -- argument types ------------------------------------------------------------------------
 
 

@@ -6,8 +6,9 @@ import argparse
 from pathlib import Path
 
 from aia_engine.cli.common import (
-    CliError, console, err_console, method_name, positive_int, seed_int, task_name, teacher_name,
+    CliError, console, err_console, literal, method_name, positive_int, seed_int, task_name, teacher_name,
 )
+from aia_engine.data.atomic import DiskFullError
 from aia_engine.errors import AiaError
 
 
@@ -40,14 +41,13 @@ def cmd_methods(args: argparse.Namespace) -> int:
 
 
 def cmd_sessions(args: argparse.Namespace) -> int:
-    from rich.markup import escape
     from rich.table import Table
 
     from aia_engine.data.locations import sessions_dir
     from aia_engine.data.session import Session, SessionError
 
     root = sessions_dir(args.sessions_dir)
-    table = Table(title=f"Sessions in {escape(str(root))}", title_justify="left")
+    table = Table(title=f"Sessions in {literal(root)}", title_justify="left")
     for col in ("session", "task", "method", "teacher", "rounds", "best success", "state"):
         table.add_column(col)
     for path in sorted(p for p in root.glob("*") if p.is_dir()) if root.is_dir() else []:
@@ -55,13 +55,14 @@ def cmd_sessions(args: argparse.Namespace) -> int:
             session = Session.open(path)
             state = session.state()
         except (SessionError, AiaError) as exc:
-            table.add_row(escape(path.name), "", "", "", "", "", f"[red]unreadable: {escape(str(exc))}[/]")
+            table.add_row(literal(path.name), "", "", "", "", "", f"[red]unreadable: {literal(exc)}[/]")
             continue
         spec = session.spec
-        best = max((e["success_rate"] for e in state.evaluated.values()), default=None)
+        rates = [e.get("success_rate") for e in state.evaluated.values()]
+        best = max((r for r in rates if isinstance(r, (int, float))), default=None)
         done = "finished" if state.finished else f"round {max(state.trained, default=-1) + 1} in progress"
         table.add_row(
-            escape(path.name), spec.task, spec.method, escape(spec.teacher),
+            literal(path.name), literal(spec.task), literal(spec.method), literal(spec.teacher),
             f"{len([r for r in state.evaluated if r > 0])}/{spec.rounds}",
             f"{best:.0%}" if best is not None else "-", done,
         )
@@ -76,8 +77,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         args.task, args.method, args.teacher, args.rounds, args.episodes_per_round, args.demos, args.seed,
         args.eval_episodes, args.workers, args.pretrain_updates, args.finetune_epochs,
     )
-    session = create_session(spec, args.session, args.sessions_dir)
-    console.print(f"session {session.path}")
+    try:
+        session = create_session(spec, args.session, args.sessions_dir)
+    except DiskFullError as exc:
+        raise CliError(f"cannot create the session: {exc}; free some space and run it again") from None
+    console.print(f"session {literal(session.path)}", highlight=False)
     return _drive(session)
 
 
@@ -85,7 +89,7 @@ def cmd_resume(args: argparse.Namespace) -> int:
     from aia_engine.data.session import Session
 
     session = Session.open(Path(args.session))
-    console.print(f"resuming {args.session}")
+    console.print(f"resuming {literal(args.session)}", highlight=False)
     return _drive(session)
 
 
@@ -97,7 +101,10 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def _drive(session) -> int:
-    """Run a session headless with the simulated teacher named in it, printing each round."""
+    """Run a session headless with the simulated teacher named in it, printing each round.
+
+    A full disk stops it with a message naming the session: everything saved before stays, and
+    `aia resume` carries on once there is space."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from aia_engine.teach.loop import Progress as LoopProgress
@@ -138,11 +145,17 @@ def _drive(session) -> int:
         def on_round(r, summary):
             bars.console.print(_round_table(session, r))
 
-        run_session(session, teacher, LoopProgress(
-            message=lambda text: bars.console.print(text, highlight=False),
-            episode_done=on_episode, train_epoch=on_epoch, eval_episode=on_eval, round_done=on_round,
-        ))
-    console.print(f"session {session.path} finished")
+        try:
+            run_session(session, teacher, LoopProgress(
+                message=lambda text: bars.console.print(literal(text), highlight=False),
+                episode_done=on_episode, train_epoch=on_epoch, eval_episode=on_eval, round_done=on_round,
+            ))
+        except DiskFullError as exc:
+            raise CliError(
+                f"session {session.path} stopped: {exc}. Everything saved before is intact; free some space, "
+                f"then carry on with `aia resume {session.path}`"
+            ) from None
+    console.print(f"session {literal(session.path)} finished", highlight=False)
     return 0
 
 

@@ -18,8 +18,6 @@ Each zip member carries a CRC, so truncation and bit flips are detected on load.
 from __future__ import annotations
 
 import json
-import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +27,7 @@ from aia_engine.data.atomic import write_atomic
 from aia_engine.errors import AiaError
 
 SCHEMA_VERSION = 1
+ZIP_MAGIC = b"PK\x03\x04"
 EPISODE_GLOB = "episode_*.npz"
 ARRAYS = ("frames", "proprio", "actions", "source", "feedback", "stages")
 DTYPES = {
@@ -129,37 +128,25 @@ def save_episode(episode: Episode, path: Path) -> None:
 def load_episode(path: Path, frames: bool = True) -> Episode:
     """Read an episode; any damage raises ``EpisodeFileError`` naming the file.
 
-    ``frames=False`` skips the images (much faster, for listings and metrics).
+    ``frames=False`` skips the images (much faster, for listings and metrics; their CRCs are
+    not checked then).
     """
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            keys = set(data.files)
-            if "header" not in keys:
-                raise EpisodeFileError(path, "not an episode file (no header)")
-            header = _parse_header(path, data["header"])
-            missing = [name for name in ARRAYS if name not in keys]
-            if missing:
-                raise EpisodeFileError(path, f"missing arrays: {', '.join(missing)}")
-            arrays = {
-                name: data[name]
-                for name in ARRAYS
-                if frames or name != "frames"
-            }
-            if not frames:
-                arrays["frames"] = np.zeros((header["length"], 128, 128, 3), np.uint8)
-            scene = data["scene_frames"] if frames and "scene_frames" in keys else None
-    except EpisodeFileError:
+        header, arrays, scene = _read_arrays(path, frames)
+    except (EpisodeFileError, KeyboardInterrupt):
         raise
     except FileNotFoundError:
         raise EpisodeFileError(path, "no such file") from None
-    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as exc:
-        raise EpisodeFileError(path, f"damaged or not an episode file ({exc})") from None
+    except IsADirectoryError:
+        raise EpisodeFileError(path, "is a directory, not an episode file") from None
+    except Exception as exc:  # whatever a damaged or crafted file makes the zip and npy readers raise
+        raise EpisodeFileError(path, f"damaged or not an episode file ({type(exc).__name__}: {exc})") from None
     for name, value in arrays.items():
         if value.dtype != DTYPES[name]:
             raise EpisodeFileError(path, f"{name} has dtype {value.dtype}, expected {np.dtype(DTYPES[name])}")
     try:
-        return Episode(
+        episode = Episode(
             task=header["task"],
             seed=header["seed"],
             stage_names=tuple(header["stage_names"]),
@@ -170,6 +157,31 @@ def load_episode(path: Path, frames: bool = True) -> Episode:
         )
     except ValueError as exc:
         raise EpisodeFileError(path, f"inconsistent episode: {exc}") from None
+    if header["length"] != episode.length:
+        raise EpisodeFileError(
+            path, f"inconsistent episode: its header says {header['length']} steps, its arrays hold {episode.length}"
+        )
+    return episode
+
+
+def _read_arrays(path: Path, frames: bool) -> tuple[dict, dict, np.ndarray | None]:
+    """The header, the label arrays and the scene frames of an episode file, read without pickle."""
+    with open(path, "rb") as f:
+        if f.read(len(ZIP_MAGIC)) != ZIP_MAGIC:
+            raise EpisodeFileError(path, "damaged or not an episode file (not a zip archive of arrays)")
+    with np.load(path, allow_pickle=False) as data:
+        keys = set(data.files)
+        if "header" not in keys:
+            raise EpisodeFileError(path, "damaged or not an episode file (it has no header array)")
+        header = _parse_header(path, data["header"])
+        missing = [name for name in ARRAYS if name not in keys]
+        if missing:
+            raise EpisodeFileError(path, f"missing arrays: {', '.join(missing)}")
+        arrays = {name: data[name] for name in ARRAYS if frames or name != "frames"}
+        if not frames:
+            arrays["frames"] = np.zeros((len(arrays["actions"]), 128, 128, 3), np.uint8)
+        scene = data["scene_frames"] if frames and "scene_frames" in keys else None
+    return header, arrays, scene
 
 
 def _parse_header(path: Path, raw: np.ndarray) -> dict:

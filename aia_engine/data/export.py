@@ -42,18 +42,18 @@ import io
 import json
 import math
 import re
-import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np
 
 from aia_engine import __version__
 from aia_engine.data.atomic import write_bytes_atomic
+from aia_engine.data.episode import EpisodeFileError, load_episode
 from aia_engine.data.journal import read_journal
 from aia_engine.data.labels import Feedback
 from aia_engine.data.session import JOURNAL, Session, SessionState
 from aia_engine.errors import AiaError
+from aia_engine.text import visible
 
 FORMATS = ("md", "html", "json", "csv")
 EXPORT_SCHEMA = 1
@@ -264,11 +264,10 @@ def _idle_steps(session: Session, episode: dict, warnings: list[str]) -> int:
     """Steps the teacher held control without commanding: only the episode file knows them."""
     path = session.episode_path(episode["round"], episode["index"])
     try:
-        with np.load(path, allow_pickle=False) as data:
-            return int(np.count_nonzero(data["feedback"] == Feedback.IDLE))
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        return int(np.count_nonzero(load_episode(path, frames=False).feedback == Feedback.IDLE))
+    except EpisodeFileError as exc:
         warnings.append(
-            f"{path.relative_to(session.path)} is unreadable ({type(exc).__name__}); "
+            f"{path.relative_to(session.path)} is unreadable ({exc.problem}); "
             "its idle steps are not counted in teacher time"
         )
         return 0
@@ -339,13 +338,6 @@ def _export(session_path: Path, fmt: str, out_path: Path | None) -> tuple[Path, 
 
 
 # -- text helpers --------------------------------------------------------------------------
-
-
-def visible(text) -> str:
-    """Control, format and separator characters shown as escapes (\\x1b), never emitted raw."""
-    return "".join(
-        ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in str(text)
-    )
 
 
 def _pct(value) -> str:

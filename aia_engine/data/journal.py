@@ -2,7 +2,8 @@
 
 Each event is one line, written and fsynced before the call returns; an event is committed
 once its newline is on disk. A crash can leave at most one torn last line, which readers skip
-and ``repair`` cuts off.
+and ``repair`` cuts off. An append that fails (a full disk) takes back what it wrote, so the
+journal stays as it was.
 """
 
 from __future__ import annotations
@@ -13,7 +14,17 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from aia_engine.data.atomic import DiskFullError, is_disk_full
 from aia_engine.errors import AiaError
+
+# The fields that place an event's work in the session: readers index by them, so an event
+# without them (whole numbers) is damaged.
+LOCATORS = {
+    "demo_saved": ("index",),
+    "episode_saved": ("round", "index"),
+    "trained": ("round",),
+    "evaluated": ("round",),
+}
 
 
 class JournalError(AiaError):
@@ -27,6 +38,29 @@ class JournalRead:
     valid_bytes: int  # length of the committed part
 
 
+def parse_event(line: bytes) -> dict:
+    """One journal line as an event; ``ValueError`` says what is wrong with it."""
+    try:
+        event = json.loads(line)
+    except RecursionError:
+        raise ValueError("is nested too deeply to be an event") from None
+    except ValueError:  # invalid JSON or UTF-8, or a number too long to read
+        raise ValueError("is not valid JSON") from None
+    if not isinstance(event, dict) or not isinstance(event.get("event"), str):
+        raise ValueError("is not a journal event")
+    for name in LOCATORS.get(event["event"], ()):
+        value = event.get(name)
+        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+            raise ValueError(f"is a {event['event']} event without a whole-number {name!r}")
+    return event
+
+
+def split_lines(raw: bytes) -> tuple[list[bytes], bytes]:
+    """The complete lines of a journal (without their newlines), and the torn bytes after the last."""
+    end = raw.rfind(b"\n") + 1
+    return raw[:end].split(b"\n")[:-1], raw[end:]
+
+
 def read_journal(path: Path) -> JournalRead:
     """All committed events; a damaged line before the last raises, naming the line."""
     path = Path(path)
@@ -34,19 +68,16 @@ def read_journal(path: Path) -> JournalRead:
         raw = path.read_bytes()
     except FileNotFoundError:
         raise JournalError(f"{path}: no journal (is this a session directory?)") from None
-    end = raw.rfind(b"\n") + 1
+    except IsADirectoryError:
+        raise JournalError(f"{path}: is a directory, not a journal") from None
+    lines, torn = split_lines(raw)
     events = []
-    for number, line in enumerate(raw[:end].splitlines(), start=1):
+    for number, line in enumerate(lines, start=1):
         try:
-            event = json.loads(line)
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise JournalError(
-                f"{path}: line {number} is not valid JSON; run `aia doctor` on the session"
-            ) from None
-        if not isinstance(event, dict) or "event" not in event:
-            raise JournalError(f"{path}: line {number} is not a journal event")
-        events.append(event)
-    return JournalRead(events, raw[end:], end)
+            events.append(parse_event(line))
+        except ValueError as exc:
+            raise JournalError(f"{path}: line {number} {exc}; run `aia doctor` on the session") from None
+    return JournalRead(events, torn, len(raw) - len(torn))
 
 
 class Journal:
@@ -58,10 +89,17 @@ class Journal:
         line = (json.dumps(record, sort_keys=True) + "\n").encode()
         fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
-            written = os.write(fd, line)
-            if written != len(line):
-                raise OSError(f"short write to {self.path} ({written} of {len(line)} bytes)")
-            os.fsync(fd)
+            before = os.fstat(fd).st_size
+            try:
+                written = 0
+                while written < len(line):  # a short write goes on; a full disk raises ENOSPC
+                    written += os.write(fd, line[written:])
+                os.fsync(fd)
+            except OSError as exc:
+                os.ftruncate(fd, before)  # no torn line left behind
+                if is_disk_full(exc):
+                    raise DiskFullError(self.path) from None
+                raise
         finally:
             os.close(fd)
         return record

@@ -1,90 +1,130 @@
-"""One writer per session: a lock file holding the writer's pid, host and start time.
+"""One writer per session: a lock file, flock()ed by the writer, holding its pid, host and start time.
 
-The file is created with O_EXCL, so two processes cannot both take it. A lock whose process
-is gone (same host, pid not running) is stale and is taken over.
+The kernel holds the flock for as long as the writer's process lives, so a writer killed at any
+moment leaves a stale lock that the next writer sees as free and takes over; two processes can
+never both hold it, not even when both find the same stale lock (flock is atomic, and a lock
+file released meanwhile is noticed by its inode and opened again). The pid, host and start time
+in the file are there for the message that refuses a second writer.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import socket
 import time
 from pathlib import Path
 
+from aia_engine.data.atomic import DiskFullError, is_disk_full
 from aia_engine.errors import AiaError
 
 LOCK_NAME = "lock"
+ATTEMPTS = 5
+
+
+def describe_holder(holder: dict) -> str:
+    """``process 123 on host (since 2026-01-02 10:00:00)``, from a lock file's contents."""
+    if not holder:
+        return "another process (its lock file is not written yet)"
+    started = holder.get("started")
+    since = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(started)) if isinstance(started, (int, float)) else "?"
+    return f"process {holder.get('pid')} on {holder.get('host')} (since {since})"
 
 
 class SessionLockedError(AiaError):
     def __init__(self, session: Path, holder: dict) -> None:
-        started = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(holder.get("started", 0)))
         super().__init__(
-            f"{session} is being written by process {holder.get('pid')} on {holder.get('host')} "
-            f"(since {started}); wait for it to finish or stop it"
+            f"{session} is being written by {describe_holder(holder)}; wait for it to finish or stop it"
         )
         self.holder = holder
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 class SessionLock:
     def __init__(self, session: Path) -> None:
         self.session = Path(session)
         self.path = self.session / LOCK_NAME
-        self.held = False
+        self.fd: int | None = None
+
+    @property
+    def held(self) -> bool:
+        return self.fd is not None
 
     def holder(self) -> dict | None:
+        """The lock file's contents; None when there is none, {} when it is empty or torn."""
         try:
-            return json.loads(self.path.read_text())
+            holder = json.loads(self.path.read_text())
         except FileNotFoundError:
             return None
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            return {}  # a torn lock file: its writer died while writing it
+        except (ValueError, OSError):
+            return {}
+        return holder if isinstance(holder, dict) else {}
+
+    def in_use(self) -> bool:
+        """Whether a live process holds the lock (probed with a shared flock, released at once)."""
+        try:
+            fd = os.open(self.path, os.O_RDONLY)
+        except FileNotFoundError:
+            return False
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        finally:
+            os.close(fd)
+        return False
 
     def acquire(self) -> "SessionLock":
-        me = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
-        for _ in range(3):
+        for _ in range(ATTEMPTS):
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             try:
-                fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-            except FileExistsError:
-                holder = self.holder()
-                if holder is None:
-                    continue  # released meanwhile
-                if self._stale(holder):
-                    self.path.unlink(missing_ok=True)
-                    continue
-                raise SessionLockedError(self.session, holder) from None
-            with os.fdopen(fd, "w") as f:
-                json.dump(me, f)
-                f.flush()
-                os.fsync(f.fileno())
-            self.held = True
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise SessionLockedError(self.session, self.holder() or {}) from None
+            if not _is_current(fd, self.path):
+                os.close(fd)  # its holder released it (removed the file) meanwhile: open the new one
+                continue
+            self.fd = fd
+            try:
+                _write_holder(fd, self.path)
+            except BaseException:
+                self.release()
+                raise
             return self
         raise SessionLockedError(self.session, self.holder() or {})
 
-    def _stale(self, holder: dict) -> bool:
-        if not holder:
-            return True
-        same_host = holder.get("host") == socket.gethostname()
-        return same_host and not _alive(int(holder.get("pid", -1)))
-
     def release(self) -> None:
-        if self.held:
-            self.path.unlink(missing_ok=True)
-            self.held = False
+        if self.fd is not None:
+            self.path.unlink(missing_ok=True)  # before unlocking, so no one locks a removed file
+            os.close(self.fd)
+            self.fd = None
 
     def __enter__(self) -> "SessionLock":
         return self.acquire()
 
     def __exit__(self, *exc) -> None:
         self.release()
+
+
+def _is_current(fd: int, path: Path) -> bool:
+    """Whether ``fd`` is still the file at ``path``."""
+    try:
+        on_disk = os.stat(path)
+    except FileNotFoundError:
+        return False
+    mine = os.fstat(fd)
+    return (mine.st_dev, mine.st_ino) == (on_disk.st_dev, on_disk.st_ino)
+
+
+def _write_holder(fd: int, path: Path) -> None:
+    me = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
+    data = json.dumps(me).encode()
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, data, 0)
+        os.fsync(fd)
+    except OSError as exc:
+        if is_disk_full(exc):
+            raise DiskFullError(path) from None
+        raise

@@ -6,7 +6,8 @@
       episodes/        demo_NNNNN.npz (initial demonstrations), rNN_eNNNNN.npz (round NN)
       checkpoints/     round_NN.safetensors (round 00 = pre-training on the demonstrations)
       evals/           round_NN.json (evaluation of that round's checkpoint)
-      lock             present while a process writes the session
+      lock             present while a process writes the session (flock()ed by it)
+      quarantine/      what `aia doctor --repair` moved aside (it never deletes)
 
 A file that exists but has no journal event (a crash between writing and journaling) is not
 part of the session: resuming writes it again.
@@ -83,6 +84,36 @@ class SessionState:
         return state
 
 
+def demo_file(index: int) -> str:
+    return f"episodes/demo_{index:05d}.npz"
+
+
+def episode_file(round_: int, index: int) -> str:
+    return f"episodes/r{round_:02d}_e{index:05d}.npz"
+
+
+def checkpoint_file(round_: int) -> str:
+    return f"checkpoints/round_{round_:02d}.safetensors"
+
+
+def eval_file(round_: int) -> str:
+    return f"evals/round_{round_:02d}.json"
+
+
+def work_file(event: dict) -> str | None:
+    """Where the layout puts the file of a journal event's work (relative to the session), if it has one."""
+    kind = event["event"]
+    if kind == "demo_saved":
+        return demo_file(event["index"])
+    if kind == "episode_saved":
+        return episode_file(event["round"], event["index"])
+    if kind == "trained":
+        return checkpoint_file(event["round"])
+    if kind == "evaluated":
+        return eval_file(event["round"])
+    return None
+
+
 def versions() -> dict:
     import numpy
     import torch
@@ -109,16 +140,16 @@ class Session:
         return self.path / "episodes"
 
     def demo_path(self, index: int) -> Path:
-        return self.episodes_dir / f"demo_{index:05d}.npz"
+        return self.path / demo_file(index)
 
     def episode_path(self, round_: int, index: int) -> Path:
-        return self.episodes_dir / f"r{round_:02d}_e{index:05d}.npz"
+        return self.path / episode_file(round_, index)
 
     def checkpoint_path(self, round_: int) -> Path:
-        return self.path / "checkpoints" / f"round_{round_:02d}.safetensors"
+        return self.path / checkpoint_file(round_)
 
     def eval_path(self, round_: int) -> Path:
-        return self.path / "evals" / f"round_{round_:02d}.json"
+        return self.path / eval_file(round_)
 
     def state(self) -> SessionState:
         return SessionState.replay(read_journal(self.path / JOURNAL).events)

@@ -1,13 +1,15 @@
 """Checkpoints: weights in safetensors (no pickle, nothing executable), config in its header.
 
 One file, ``*.safetensors``. Its metadata holds ``aia_checkpoint``: JSON with the format
-version, the network config, the normalisation statistics, and free-form info (task, training
+version, the network config, the normalisation statistics, free-form info (task, training
 seeds, losses), so a checkpoint is self-describing and evaluation can keep its seeds disjoint
-from the training seeds.
+from the training seeds, and the SHA-256 of the tensor data (``tensors_sha256``), so a flipped
+bit in the weights is found on load rather than run.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,7 +54,9 @@ def save_checkpoint(checkpoint: Checkpoint, path: Path) -> None:
         "info": checkpoint.info,
     }
     tensors = {k: v.detach().contiguous() for k, v in checkpoint.policy.state_dict().items()}
-    data = save_tensors(tensors, metadata={METADATA_KEY: json.dumps(header)})
+    unsigned = save_tensors(tensors, metadata={METADATA_KEY: json.dumps(header)})
+    header["tensors_sha256"] = hashlib.sha256(_tensor_data(unsigned)).hexdigest()
+    data = save_tensors(tensors, metadata={METADATA_KEY: json.dumps(header)})  # same tensor bytes
     write_bytes_atomic(Path(path), data)
 
 
@@ -72,6 +76,11 @@ def load_checkpoint(path: Path) -> Checkpoint:
         raise CheckpointError(
             path, f"not an aia checkpoint (expected a .safetensors file written by aia: {exc})"
         ) from None
+    digest = header.get("tensors_sha256")
+    if digest is not None and digest != hashlib.sha256(_tensor_data(raw)).hexdigest():
+        raise CheckpointError(
+            path, "damaged checkpoint (its weights do not match the checksum written with them)"
+        )
     if header.get("format") != FORMAT_VERSION:
         raise CheckpointError(
             path, f"checkpoint format {header.get('format')!r} is not supported (this version reads {FORMAT_VERSION})"
@@ -98,6 +107,11 @@ def _read_header(raw: bytes) -> dict:
     if METADATA_KEY not in meta:
         raise ValueError("a safetensors file without aia metadata")
     return json.loads(meta[METADATA_KEY])
+
+
+def _tensor_data(raw: bytes) -> bytes:
+    """The tensor bytes of a safetensors file: everything after its header."""
+    return raw[8 + int.from_bytes(raw[:8], "little") :]
 
 
 def clone_policy(policy: ConvLSTMPolicy) -> ConvLSTMPolicy:

@@ -13,7 +13,7 @@ from textual.widgets import Button, Input, Label, Select, Static
 
 from aia_engine.errors import AiaError
 from aia_tui.messages import ExportFailed, ExportFinished
-from aia_tui.safe_text import markup_safe
+from aia_tui.safe_text import markup_safe, plain
 
 FORMATS = (("Markdown", "md"), ("HTML with charts", "html"), ("JSON", "json"), ("CSV, one row per round", "csv"))
 
@@ -67,7 +67,7 @@ class ExportScreen(ModalScreen[None]):
 
     def on_export_finished(self, message: ExportFinished) -> None:
         self.query_one("#export-result", Static).update(f"[b]written:[/b] {markup_safe(message.path)}")
-        self.notify(f"exported to {message.path}", markup=False)
+        self.notify(plain(f"exported to {message.path}"), markup=False)
 
     def on_export_failed(self, message: ExportFailed) -> None:
         self.query_one("#export-result", Static).update(f"[b]export failed:[/b] {markup_safe(message.text)}")

@@ -211,7 +211,7 @@ class ReviewScreen(Screen):
         if event.cursor_row < len(self.sessions):
             summary = self.sessions[event.cursor_row]
             if summary.problem:
-                self.notify(f"{summary.name}: {summary.problem}", title="damaged session", severity="error",
+                self.notify(plain(f"{summary.name}: {summary.problem}"), title="damaged session", severity="error",
                             markup=False)
             else:
                 self.open_session(summary.path)
@@ -235,7 +235,7 @@ class ReviewScreen(Screen):
         self.post_message(SessionRead(detail, timelines))
 
     def on_session_read_failed(self, message: SessionReadFailed) -> None:
-        self.notify(message.text, title="cannot open session", severity="error", markup=False)
+        self.notify(plain(message.text), title="cannot open session", severity="error", markup=False)
 
     def on_session_read(self, message: SessionRead) -> None:
         self.detail = detail = message.detail
@@ -287,7 +287,7 @@ class ReviewScreen(Screen):
         pane.focus()
 
     def on_playback_failed(self, message: PlaybackFailed) -> None:
-        self.notify(message.text, title="cannot play the episode", severity="error", markup=False)
+        self.notify(plain(message.text), title="cannot play the episode", severity="error", markup=False)
 
     # -- actions -------------------------------------------------------------------------------
 

@@ -312,7 +312,7 @@ class TeachScreen(Screen):
         try:
             getattr(self.client, command)(*args)
         except Exception as exc:  # the client raises its own error once the engine is gone
-            self.notify(f"could not send {command}: {exc}", severity="error", markup=False)
+            self.notify(plain(f"could not send {command}: {exc}"), severity="error", markup=False)
             return False
         return True
 

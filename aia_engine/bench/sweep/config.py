@@ -27,6 +27,11 @@ from pathlib import Path
 from aia_engine.data.session import SessionSpec
 from aia_engine.errors import AiaError
 
+# Where cells can run (executors.py) and what `aia bench scaling` times by default: here, so that
+# the command line can name them without importing torch.
+EXECUTORS = ("local", "ray")
+DEFAULT_SCALING_RUNS = (("local", 1), ("local", 2), ("ray", 2))
+
 # Setting name in a sweep file -> SessionSpec field.
 SETTINGS = {
     "demos": "initial_demos",

@@ -12,14 +12,13 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from aia_engine.bench.sweep.config import Sweep
-from aia_engine.bench.sweep.executors import EXECUTORS, make_executor
+from aia_engine.bench.sweep.config import DEFAULT_SCALING_RUNS, EXECUTORS, Sweep
+from aia_engine.bench.sweep.executors import make_executor
 from aia_engine.bench.sweep.run import run_sweep
 from aia_engine.bench.sweep.store import SweepStore
 from aia_engine.errors import AiaError
 from aia_engine.teach.loop import Resources
 
-DEFAULT_RUNS = (("local", 1), ("local", 2), ("ray", 2))
 GOAL_SPEEDUP_2 = 1.7
 
 
