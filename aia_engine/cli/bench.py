@@ -74,6 +74,11 @@ def cmd_bench_policy(args: argparse.Namespace) -> int:
         f"{result.naive_frames_per_s:.0f} frames/s, project {result.project_frames_per_s:.0f} "
         f"frames/s, ratio {result.ratio:.2f}x"
     )
+    bound = ", ".join(f"{k.replace('_', ' ')} {v:.0f}" for k, v in result.conv_bound_frames_per_s.items())
+    console.print(
+        f"the convolutions alone (forward + backward), frames/s: {bound}: no step of this network "
+        f"can beat {result.bound_ratio:.2f}x the naive loop with these kernels"
+    )
     inference = measure_inference()
     console.print(
         f"inference per control step (1 thread): median {inference['median_ms']:.2f} ms, "
