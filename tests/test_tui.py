@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import difflib
 import functools
 import json
+import os
 import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 import zlib
 from pathlib import Path
@@ -691,3 +694,84 @@ def test_review_in_a_real_terminal(tmp_path):
         wait_for("EXIT=0")
     finally:
         subprocess.run(["tmux", "kill-session", "-t", name], capture_output=True)
+
+
+# -- snapshots -----------------------------------------------------------------------------------
+# Each screen's text as the terminal shows it, against tests/snapshots/NAME.txt, with the figures
+# that depend on the clock (times, dates, frame rates, latencies) masked. A failing snapshot
+# prints the difference; after an intended change of layout, rewrite them with
+# AIA_UPDATE_SNAPSHOTS=1 and read the diff before committing.
+
+SNAPSHOTS = Path(__file__).parent / "snapshots"
+_CLOCK = [
+    (re.compile(r"\S*/pytest-of-[^/\s]+/pytest-\d+/[^/\s]+"), "TMP"),  # the test's own directory
+    (re.compile(r"/tmp/aia-snap-\w{8}"), "TMP"),
+    (re.compile(r"\d{4}-\d{2}-\d{2}( \d{2}:\d{2}(:\d{2})?)?"), "YYYY-MM-DD"),
+    (re.compile(r"\b\d{2}-\d{2}(?= )"), "MM-DD"),
+    (re.compile(r"\b\d+:\d{2}(:\d{2})?\b"), "H:MM"),
+    (re.compile(r"\b\d+(\.\d+)? ?(fps|ms|s)\b"), r"N \2"),
+]
+
+
+def masked(text: str) -> str:
+    for pattern, replacement in _CLOCK:
+        text = pattern.sub(replacement, text)
+    return "\n".join(line.rstrip() for line in text.splitlines()) + "\n"
+
+
+def assert_snapshot(app, name: str) -> None:
+    text, path = masked(screen_text(app)), SNAPSHOTS / f"{name}.txt"
+    if os.environ.get("AIA_UPDATE_SNAPSHOTS") == "1":
+        path.parent.mkdir(exist_ok=True)
+        path.write_text(text)
+    assert path.exists(), f"no snapshot {path}: run with AIA_UPDATE_SNAPSHOTS=1 to write it"
+    expected = path.read_text()
+    if text != expected:
+        diff = "".join(difflib.unified_diff(expected.splitlines(True), text.splitlines(True), "snapshot", "screen"))
+        pytest.fail(f"screen differs from {path.name}:\n{diff}")
+
+
+@sync
+async def test_snapshot_of_the_start_screen(root, tmp_path):
+    make_session(root, "older", finished=False, evaluated=1)
+    app = make_app(root, tmp_path)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
+        await pilot.pause(0.3)
+        assert_snapshot(app, "start-100x30")
+
+
+@pytest.mark.parametrize("size", [(100, 30), (80, 24)])
+@sync
+async def test_snapshot_of_the_teach_screen(root, tmp_path, size):
+    app = make_app(root, tmp_path, start={"task": "pick_and_lift", "method": "aia"})
+    async with app.run_test(size=size) as pilot:
+        client = await teach(pilot, app)
+        await step(pilot, client, 4)
+        await pilot.pause(0.3)
+        assert_snapshot(app, f"teach-{size[0]}x{size[1]}")
+
+
+@pytest.fixture
+def fixed_length_root():
+    """A sessions directory whose path always has the same length (the export dialog shows as
+    much of it as fits, so a longer path would show less)."""
+    base = Path(tempfile.mkdtemp(prefix="aia-snap-", dir="/tmp"))
+    FakeClient.instances.clear()
+    yield base / "sessions"
+    shutil.rmtree(base, ignore_errors=True)
+
+
+@sync
+async def test_snapshot_of_the_review_and_export_screens(fixed_length_root, tmp_path):
+    root = fixed_length_root
+    session = make_session(root, "a-good", rounds=2)
+    app = make_app(root, tmp_path, review=session)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: isinstance(app.screen, ReviewScreen) and app.screen.detail is not None)
+        await pilot.pause(0.3)
+        assert_snapshot(app, "review-100x30")
+        await pilot.press("ctrl+e")
+        await until(pilot, lambda: isinstance(app.screen, ExportScreen))
+        await pilot.pause(0.2)
+        assert_snapshot(app, "export-100x30")
