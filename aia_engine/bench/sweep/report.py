@@ -153,6 +153,7 @@ def aggregate(page: Page, paper: dict | None) -> dict:
         "statistic": STATISTIC,
         "cells": {
             "total": len(cells),
+            "preset_total": preset_size(page.manifest.get("source", "")),
             "finished": len(page.results),
             "missing": [c["id"] for c in cells if c["id"] not in page.results],
         },
@@ -290,6 +291,18 @@ def column_name(label: str, round_: int, columns: list) -> str:
     return f"{label} r{round_}" if len(rounds_of_label) > 1 else label
 
 
+def preset_size(source: str) -> int | None:
+    """How many cells the whole preset has, so a run limited to some tasks or seeds says so."""
+    from aia_engine.bench.sweep.config import SweepConfigError, load_sweep
+
+    if not source.startswith("preset "):
+        return None
+    try:
+        return len(load_sweep(source.removeprefix("preset ")).cells)
+    except SweepConfigError:
+        return None
+
+
 def markdown(data: dict, stem: str, layout: dict) -> str:
     seeds = data["seeds"]
     s = data["settings"]
@@ -302,8 +315,10 @@ def markdown(data: dict, stem: str, layout: dict) -> str:
     )
     lines += [
         (
-            f"{c['finished']} of {c['total']} cells finished ({md(data['source'])}); seeds "
-            f"{', '.join(map(str, seeds))}. Settings: {settings}."
+            f"{c['finished']} of {c['total']} cells finished ({md(data['source'])}"
+            + (f", run for {c['total']} of its {c['preset_total']} cells"
+               if c.get("preset_total") and c["preset_total"] != c["total"] else "")
+            + f"); seeds {', '.join(map(str, seeds))}. Settings: {settings}."
         ),
         "",
         (
