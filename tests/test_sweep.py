@@ -309,7 +309,7 @@ def test_report_means_intervals_and_verdicts_are_exact(tmp_path):
     assert aia["stage_means"] == pytest.approx([1.0, 0.85, 0.7])
     assert rows[("push_button", "ceil", 1)]["mean"] == pytest.approx(0.3)  # halfway from BC, per seed
     assert data["columns"] == [["bc-20", 0], ["ceil", 2], ["aia", 2]]
-    assert data["cells"] == {"total": 19, "finished": 18, "missing": ["push_button/eva/s0"]}
+    assert data["cells"] == {"total": 19, "preset_total": None, "finished": 18, "missing": ["push_button/eva/s0"]}
     verdicts = {c["task"]: c for c in data["aia_vs_ceil"]}
     assert verdicts["push_button"]["differences"] == pytest.approx([0.3, 0.3, 0.3])
     assert verdicts["push_button"]["interval95"] == pytest.approx([0.3, 0.3])
@@ -359,3 +359,17 @@ def test_labels_name_what_varies_within_a_method():
     ]
     assert cell_labels(cells) == {"a": "bc-10", "b": "bc-20", "c": "aia (teacher expert)",
                                   "d": "aia (teacher novice)", "e": "ceil"}
+
+
+def test_a_report_says_when_a_run_covered_only_part_of_its_preset(tmp_path):
+    from aia_engine.bench.sweep.report import preset_size
+
+    assert preset_size("preset quick") == 12 and preset_size("preset table2") == 54
+    assert preset_size("test") is None and preset_size("preset no-such") is None
+    manifest = tmp_path / "sweeps" / "demo.json"
+    synthetic_sweep(tmp_path)
+    data = json.loads(manifest.read_text())
+    data["source"] = "preset table2"
+    manifest.write_text(json.dumps(data))
+    write_report(collect_pages([tmp_path]), tmp_path / "out", None)
+    assert "preset table2, run for 19 of its 54 cells" in (tmp_path / "out" / "demo.md").read_text()
