@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from textual.widgets import Footer
+from textual.widgets import Footer, TabbedContent
 
 from aia_engine.data.labels import Feedback, Source
 from aia_tui.app import AiaApp, run_review, run_teach
@@ -710,6 +710,7 @@ _CLOCK = [
     (re.compile(r"\b\d{2}-\d{2}(?= )"), "MM-DD"),
     (re.compile(r"\b\d+:\d{2}(:\d{2})?\b"), "H:MM"),
     (re.compile(r"\b\d+(\.\d+)? ?(fps|ms|s)\b"), r"N \2"),
+    (re.compile(r"^[━╸╺]+$", re.M), "(tab underline, animated)"),
 ]
 
 
@@ -768,8 +769,9 @@ async def test_snapshot_of_the_review_and_export_screens(fixed_length_root, tmp_
     session = make_session(root, "a-good", rounds=2)
     app = make_app(root, tmp_path, review=session)
     async with app.run_test(size=(100, 30)) as pilot:
-        await until(pilot, lambda: isinstance(app.screen, ReviewScreen) and app.screen.detail is not None)
-        await pilot.pause(0.3)
+        await until(pilot, lambda: isinstance(app.screen, ReviewScreen) and app.screen.detail is not None
+                    and app.screen.query_one(TabbedContent).active == "rounds")
+        await pilot.pause(0.5)
         assert_snapshot(app, "review-100x30")
         await pilot.press("ctrl+e")
         await until(pilot, lambda: isinstance(app.screen, ExportScreen))
