@@ -71,11 +71,13 @@ def test_out_that_is_a_file_is_refused(tmp_path, capsys):
 def test_train_then_eval_from_the_command_line(tmp_path, capsys):
     demos = tmp_path / "demos"
     assert main(["demos", "--task", "push_button", "--n", "3", "--out", str(demos), "--no-scene"]) == 0
-    ck = tmp_path / "bc.safetensors"
+    ck = tmp_path / "[bold red]bc\x1b[2J.safetensors"  # a hostile name is printed as it is
     assert main(["train", str(demos), "--out", str(ck), "--epochs", "1"]) == 0
     assert ck.exists()
+    assert "[bold red]bc\\x1b[2J.safetensors" in capsys.readouterr().out
     assert main(["eval", str(ck), "--episodes", "1", "--json", str(tmp_path / "e.json")]) == 0
-    assert "success" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "success" in out and "[bol" in out and "\x1b" not in out  # the title wraps the long path
     # The checkpoint knows its task: evaluating it on another is refused.
     assert main(["eval", str(ck), "--task", "pick_and_lift", "--episodes", "1"]) == 1
     assert "was trained on push_button" in capsys.readouterr().err

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from aia_engine.cli.common import (
-    CliError, _write_json, console, err_console, fraction, positive_float, positive_int, seed_int, task_name,
+    CliError, _write_json, literal, console, err_console, fraction, positive_float, positive_int, seed_int, task_name,
 )
 
 
@@ -44,7 +44,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     save_checkpoint(checkpoint, Path(args.out))
     val = f", validation loss {result.val_loss[-1]:.4f}" if result.val_loss else ""
     console.print(
-        f"wrote {args.out}: {len(episodes)} episodes, {result.epochs} epochs in {result.seconds:.1f} s "
+        f"wrote {literal(args.out)}: {len(episodes)} episodes, {result.epochs} epochs in {result.seconds:.1f} s "
         f"({result.frames_per_second:.0f} frames/s), training loss {result.train_loss[-1]:.4f}{val}"
     )
     return 0
@@ -71,18 +71,18 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if task is None:
         raise CliError("--task is needed (the checkpoint does not say which task it learned)")
     with Progress(console=err_console) as progress:
-        bar = progress.add_task(f"evaluating on {task}", total=args.episodes)
+        bar = progress.add_task(f"evaluating on {literal(task)}", total=args.episodes)
         report = evaluate(
             task, Path(args.checkpoint) if args.checkpoint else None, args.episodes,
             seed=args.seed, workers=args.workers, exclude_seeds=exclude,
             progress=lambda _: progress.advance(bar),
         )
     lo, hi = report.interval
-    table = Table(title=f"{task}: {args.checkpoint or 'oracle'}", title_justify="left")
+    table = Table(title=f"{literal(task)}: {literal(args.checkpoint or 'oracle')}", title_justify="left")
     table.add_column("stage")
     table.add_column("cumulative success", justify="right")
     for i, (name, rate) in enumerate(zip(report.stage_names, report.stage_rates), 1):
-        table.add_row(f"{i}. {name}", f"{rate:.0%}")
+        table.add_row(f"{i}. {literal(name)}", f"{rate:.0%}")
     console.print(table)
     console.print(
         f"success {report.success_rate:.0%} (95% interval {lo:.0%}-{hi:.0%}) over {report.episodes} "
