@@ -40,3 +40,10 @@ def mean_interval(values) -> tuple[float, float, float]:
         return mean, mean, mean
     half = t95(len(v) - 1) * float(v.std(ddof=1)) / math.sqrt(len(v))
     return mean, mean - half, mean + half
+
+
+def clipped_interval(values) -> tuple[float, float, float]:
+    """``mean_interval`` of rates, the interval kept within 0..1 (a t interval over few seeds
+    easily runs past both ends)."""
+    mean, lo, hi = mean_interval(values)
+    return mean, max(0.0, lo), min(1.0, hi)

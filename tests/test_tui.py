@@ -366,6 +366,7 @@ async def test_teach_screen_shows_everything_at_its_sizes(root, tmp_path, size):
         if size == (100, 30):
             assert tuple(wrist.size) == WRIST_BOX
             assert tuple(app.screen.query_one("#scene", CameraView).canvas.size) == SCENE_BOX
+        assert_snapshot(app, f"teach-{size[0]}x{size[1]}")
 
 
 @sync
@@ -740,17 +741,6 @@ async def test_snapshot_of_the_start_screen(root, tmp_path):
         await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
         await pilot.pause(0.3)
         assert_snapshot(app, "start-100x30")
-
-
-@pytest.mark.parametrize("size", [(100, 30), (80, 24)])
-@sync
-async def test_snapshot_of_the_teach_screen(root, tmp_path, size):
-    app = make_app(root, tmp_path, start={"task": "pick_and_lift", "method": "aia"})
-    async with app.run_test(size=size) as pilot:
-        client = await teach(pilot, app)
-        await step(pilot, client, 4)
-        await pilot.pause(0.3)
-        assert_snapshot(app, f"teach-{size[0]}x{size[1]}")
 
 
 @pytest.fixture

@@ -16,7 +16,7 @@ from pathlib import Path
 from aia_engine.bench.sweep.paper import paper_success
 from aia_engine.data.atomic import write_bytes_atomic
 from aia_engine.data.export import summarise_session
-from aia_engine.bench.sweep.report import clipped_interval
+from aia_engine.stats import clipped_interval
 
 
 def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:

@@ -21,7 +21,7 @@ from aia_engine.bench.sweep.paper import paper_stages, paper_success
 from aia_engine.bench.sweep.store import SweepStore
 from aia_engine.bench.sweep.svg import curves_svg, heatmap_svg
 from aia_engine.data.atomic import write_bytes_atomic
-from aia_engine.stats import mean_interval
+from aia_engine.stats import clipped_interval, mean_interval
 
 STATISTIC = (
     "mean over seeds of each seed's success rate over its evaluation episodes; 95% Student-t "
@@ -85,11 +85,6 @@ def cell_labels(cells: list[dict]) -> dict[str, str]:
             ]
             labels[c["id"]] = f"{stem} ({', '.join(extra)})" if extra else stem
     return labels
-
-
-def clipped_interval(values: list[float]) -> tuple[float, float, float]:
-    mean, lo, hi = mean_interval(values)
-    return mean, max(0.0, lo), min(1.0, hi)
 
 
 def aggregate(page: Page, paper: dict | None) -> dict:
