@@ -18,7 +18,7 @@ from aia_engine.bench.sweep.executors import LocalExecutor
 from aia_engine.bench.sweep.report import aggregate, cell_labels, collect_pages, md, write_report
 from aia_engine.bench.sweep.run import run_sweep
 from aia_engine.bench.sweep.scaling import parse_runs
-from aia_engine.bench.sweep.store import SweepStore
+from aia_engine.bench.sweep.store import SweepStore, merged_cells
 from aia_engine.cli import main
 from aia_engine.data.journal import read_journal
 from aia_engine.data.session import Session, SessionError
@@ -373,3 +373,18 @@ def test_a_report_says_when_a_run_covered_only_part_of_its_preset(tmp_path):
     manifest.write_text(json.dumps(data))
     write_report(collect_pages([tmp_path]), tmp_path / "out", None)
     assert "preset table2, run for 19 of its 54 cells" in (tmp_path / "out" / "demo.md").read_text()
+
+
+def test_a_sweep_run_a_few_tasks_at_a_time_keeps_the_cells_of_earlier_runs():
+    def cell(task, seed, method="aia", episodes=50):
+        return {"id": f"{task}/{method}/s{seed}", "task": task, "method": method, "seed": seed,
+                "settings": {"eval_episodes": episodes}}
+
+    earlier = [cell("a", 0), cell("a", 0, "bc"), cell("b", 0)]
+    # Other tasks, seeds or methods extend the sweep; a repeated id is replaced.
+    assert merged_cells(earlier, [cell("c", 0), cell("a", 1), cell("a", 0)]) == [
+        cell("a", 0), cell("a", 0, "bc"), cell("b", 0), cell("c", 0), cell("a", 1)]
+    # A changed setting is a changed sweep: that method's cells with the old value are dropped.
+    assert merged_cells(earlier, [cell("c", 0, episodes=10)]) == [
+        cell("a", 0, "bc"), cell("c", 0, episodes=10)]
+    assert merged_cells([], [cell("a", 0)]) == [cell("a", 0)]

@@ -4,7 +4,7 @@ run into it.
     SWEEP/
       lock                      held by the one `aia bench sweep` writing here
       runs.jsonl                one line per run: sweep, executor, workers, cells, wall time
-      sweeps/NAME.json          the cells of sweep NAME as last run (the report reads these)
+      sweeps/NAME.json          the cells of sweep NAME run so far (the report reads these)
       shared/TASK/sS-dN-HASH/
         session/                a base session: demonstrations, BC pre-training, evaluation
         log.txt                 what it said while it ran
@@ -98,9 +98,14 @@ class SweepStore:
         return SessionLock(self.path)
 
     def write_manifest(self, sweep: Sweep) -> None:
+        """Record ``sweep``'s cells, keeping those of earlier runs that this run left out with
+        ``--tasks`` or ``--seeds``, so a sweep run a few tasks at a time reports as one."""
         path = self.manifest_path(sweep.name)
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_bytes_atomic(path, (json.dumps(sweep.as_dict(), indent=2) + "\n").encode())
+        manifest = sweep.as_dict()
+        if path.exists():
+            manifest["cells"] = merged_cells(json.loads(path.read_text())["cells"], manifest["cells"])
+        write_bytes_atomic(path, (json.dumps(manifest, indent=2) + "\n").encode())
 
     def manifests(self) -> list[dict]:
         return [json.loads(p.read_text()) for p in sorted((self.path / "sweeps").glob("*.json"))]
@@ -118,3 +123,24 @@ class SweepStore:
         directory.mkdir(parents=True, exist_ok=True)
         with open(directory / "log.txt", "a") as f:
             f.write(f"{time.strftime('%H:%M:%S')} {text}\n")
+
+
+def merged_cells(earlier: list[dict], now: list[dict]) -> list[dict]:
+    """The cells of a sweep's earlier runs, then this run's new ones: a run filtered with
+    ``--tasks``, ``--seeds`` or ``--methods`` extends the sweep. An earlier cell of a method
+    that this run has with other settings only is dropped: the sweep was changed, not extended."""
+
+    def settings(c: dict) -> str:
+        return json.dumps(c["settings"], sort_keys=True)
+
+    now_settings: dict[str, set[str]] = {}
+    for c in now:
+        now_settings.setdefault(c["method"], set()).add(settings(c))
+    by_id = {c["id"]: c for c in now}
+    kept = [
+        by_id.get(c["id"], c)
+        for c in earlier
+        if c["id"] in by_id or settings(c) in now_settings.get(c["method"], {settings(c)})
+    ]
+    seen = {c["id"] for c in kept}
+    return kept + [c for c in now if c["id"] not in seen]
