@@ -53,6 +53,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from aia_engine.data.atomic import DiskFullError
+from aia_engine.data.session import SessionSpec
 from aia_engine.errors import AiaError
 from aia_engine.protocol import PROTOCOL_VERSION, Frame, MessageReader, MessageWriter, ProtocolError
 from aia_engine.teach.events import Abort, Bad, Good, Move, Release, TakeOver
@@ -78,14 +79,14 @@ class NewSession:
     task: str
     method: str
     teacher: str = KEYBOARD  # "keyboard" or a simulated profile name
-    rounds: int = 3
-    episodes_per_round: int = 10
-    seed: int = 0
-    demos: int = 20
-    eval_episodes: int = 50
-    workers: int = 2
-    pretrain_updates: int = 500
-    finetune_epochs: int = 15
+    rounds: int = SessionSpec.rounds
+    episodes_per_round: int = SessionSpec.episodes_per_round
+    seed: int = SessionSpec.seed
+    demos: int = SessionSpec.initial_demos
+    eval_episodes: int = SessionSpec.eval_episodes
+    workers: int = SessionSpec.eval_workers
+    pretrain_updates: int = SessionSpec.pretrain_updates
+    finetune_epochs: int = SessionSpec.finetune_epochs
     session: str | None = None  # directory (default: a new one under sessions_dir)
     sessions_dir: str | None = None
 

@@ -9,6 +9,7 @@ from aia_engine.cli.common import (
     CliError, console, err_console, literal, method_name, positive_int, seed_int, task_name, teacher_name,
 )
 from aia_engine.data.atomic import DiskFullError
+from aia_engine.data.session import SessionSpec
 from aia_engine.errors import AiaError
 
 
@@ -191,15 +192,18 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser("run", help="run a teaching session headless with a simulated teacher")
     run.add_argument("--task", type=task_name, required=True)
     run.add_argument("--method", type=method_name, required=True)
-    run.add_argument("--rounds", type=positive_int, default=3)
-    run.add_argument("--episodes-per-round", type=positive_int, default=10)
-    run.add_argument("--teacher", type=teacher_name, default="typical", help="simulated teacher profile")
-    run.add_argument("--seed", type=seed_int, default=0)
-    run.add_argument("--demos", type=positive_int, default=20, help="initial demonstrations")
-    run.add_argument("--eval-episodes", type=positive_int, default=50)
-    run.add_argument("--workers", type=positive_int, default=2, help="evaluation worker processes")
-    run.add_argument("--pretrain-updates", type=positive_int, default=500)
-    run.add_argument("--finetune-epochs", type=positive_int, default=15)
+    run.add_argument("--rounds", type=positive_int, default=SessionSpec.rounds)
+    run.add_argument("--episodes-per-round", type=positive_int, default=SessionSpec.episodes_per_round)
+    run.add_argument("--teacher", type=teacher_name, default=SessionSpec.teacher,
+                     help="simulated teacher profile")
+    run.add_argument("--seed", type=seed_int, default=SessionSpec.seed)
+    run.add_argument("--demos", type=positive_int, default=SessionSpec.initial_demos,
+                     help="initial demonstrations")
+    run.add_argument("--eval-episodes", type=positive_int, default=SessionSpec.eval_episodes)
+    run.add_argument("--workers", type=positive_int, default=SessionSpec.eval_workers,
+                     help="evaluation worker processes")
+    run.add_argument("--pretrain-updates", type=positive_int, default=SessionSpec.pretrain_updates)
+    run.add_argument("--finetune-epochs", type=positive_int, default=SessionSpec.finetune_epochs)
     run.add_argument("--session", help="session directory (default: a new one under the sessions directory)")
     run.add_argument("--sessions-dir", help="where sessions live (default: see `aia sessions`)")
     run.set_defaults(func=cmd_run)
