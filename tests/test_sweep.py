@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from aia_engine.bench.sweep.config import Overrides, load_sweep, parse_sweep, preset_names
+from aia_engine.bench.sweep.estimate import job_seconds, known_seconds, wall_seconds
 from aia_engine.bench.sweep.executors import LocalExecutor
 from aia_engine.bench.sweep.report import aggregate, cell_labels, collect_pages, md, write_report
 from aia_engine.bench.sweep.run import run_sweep
@@ -188,6 +189,36 @@ def test_tiny_sweep_shares_round_0_and_writes_results(tiny_local, tmp_path, caps
     assert data["labels"] == ["bc-2", "ceil", "aia", "aia-trunc-10"] and data["cells"]["finished"] == 4
     for svg in ("tiny-heatmap.svg", "tiny-rounds.svg"):
         assert ET.parse(report / svg).getroot().tag == f"{SVG}svg"
+
+
+def test_a_dry_run_estimates_from_the_jobs_finished_in_the_directory(tiny_local, capsys):
+    toml, directory, _ = tiny_local
+    known = known_seconds(SweepStore(directory))
+    # The base and the two cells that ran are timed, each under its task and under any task.
+    assert sorted({(kind, task) for kind, task, _ in known}) == [
+        ("base", "*"), ("base", "push_button"), ("cell", "*"), ("cell", "push_button")]
+    assert all(t > 0 for key, times in known.items() if key[0] == "base" for t in times)
+    # The same sweep on another seed: a new base and cells like the finished ones, all timed.
+    assert sweep_cli(toml, directory, "--seeds", "7", "--workers", "2", "--dry-run") == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "to run: 1 shared base(s) and 3 cell(s); about 0 h 0" in out and "for the 4 job(s)" in out
+    assert "no finished job like them" not in out
+    # Another teacher has no finished cell like it: said, not guessed.
+    assert sweep_cli(toml, directory, "--teacher", "novice", "--dry-run") == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "2 job(s) have no finished job like them to go by" in out
+    assert sweep_cli(toml, directory, "--dry-run") == 0
+    assert "nothing to run: every cell has finished" in capsys.readouterr().out
+
+
+def test_job_times_are_medians_of_their_kind_and_fill_the_free_worker():
+    known = {("cell", "a", "x"): [10.0, 30.0, 20.0], ("cell", "*", "x"): [10.0, 30.0, 20.0, 60.0],
+             ("cell", "*", "y"): [5.0, 7.0]}
+    keys = [(("cell", "a", "x"), ("cell", "*", "x")), (("cell", "b", "x"), ("cell", "*", "x")),
+            (("cell", "b", "y"), ("cell", "*", "y")), (("cell", "b", "z"), ("cell", "*", "z"))]
+    assert job_seconds(keys, known) == [20.0, 25.0, 6.0, None]
+    assert wall_seconds([3, 1, 1, 1], 2) == 3 and wall_seconds([1, 1, 4], 2) == 5
+    assert wall_seconds([2, 2], 1) == 4 and wall_seconds([], 2) == 0
 
 
 def test_a_killed_sweep_resumes_without_redoing_finished_cells(tmp_path):

@@ -202,9 +202,9 @@ def cmd_bench_sweep(args: argparse.Namespace) -> int:
     if args.ray_address and args.executor != "ray":
         return _usage_error("--ray-address needs --executor ray")
     store = SweepStore(Path(args.dir))
-    if args.dry_run:
-        return _print_plan(sweep, store)
     workers = args.workers or os.cpu_count() or 1
+    if args.dry_run:
+        return _print_plan(sweep, store, workers)
     if args.executor == "ray":
         import_ray()
         resources = Resources(train_threads=1, eval_workers=args.eval_workers or 1)
@@ -232,9 +232,10 @@ def cmd_bench_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def _print_plan(sweep, store) -> int:
+def _print_plan(sweep, store, workers: int) -> int:
     from rich.table import Table
 
+    from aia_engine.bench.sweep.estimate import estimate
     from aia_engine.bench.sweep.plan import plan_sweep
 
     plan = plan_sweep(sweep, store)
@@ -250,7 +251,24 @@ def _print_plan(sweep, store) -> int:
         settings = ", ".join(f"{k} {v}" for k, v in c.settings)
         table.add_row(c.id, settings, c.base.id, state[c.id])
     console.print(table)
+    _say(_estimate_line(plan.jobs, estimate(plan.jobs, store, workers), workers))
     return 0
+
+
+def _estimate_line(jobs, guess, workers: int) -> str:
+    if not jobs:
+        return "nothing to run: every cell has finished"
+    bases = sum(j.kind == "base" for j in jobs)
+    line = f"to run: {bases} shared base(s) and {len(jobs) - bases} cell(s)"
+    if guess.timed:
+        minutes = round(guess.seconds / 60)
+        line += (
+            f"; about {minutes // 60} h {minutes % 60:02d} min with {workers} worker(s) for the "
+            f"{guess.timed} job(s) like ones finished in this directory (their median times)"
+        )
+    if guess.untimed:
+        line += f"; {guess.untimed} job(s) have no finished job like them to go by"
+    return line
 
 
 def cmd_bench_presets(args: argparse.Namespace) -> int:
