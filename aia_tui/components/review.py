@@ -166,9 +166,12 @@ class ReviewScreen(Screen):
         for label, width in (("episode", 8), ("outcome", 10), ("steps", 5), ("take-overs", 10), ("N_cor", 5),
                              ("control timeline", TIMELINE_CELLS)):
             episodes.add_column(label, width=width)
-        sessions.focus()
         self.action_refresh()
-        if self.initial is not None:
+        if self.initial is None:
+            sessions.focus()
+        else:
+            # Not focusing the sessions table: its pane would take the tab back from Rounds
+            # whenever the focus event lands after the session has been read.
             self.open_session(self.initial)
 
     def on_screen_suspend(self) -> None:

@@ -12,6 +12,7 @@ from textual.containers import Grid, Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Button, DataTable, Footer, Input, Label, Select, Static
 
+from aia_engine.data.session import SessionSpec
 from aia_tui.catalog import CatalogError
 from aia_tui.messages import CatalogFailed, CatalogLoaded, SessionsListed
 from aia_tui.safe_text import markup_safe, plain
@@ -63,10 +64,11 @@ class StartScreen(Screen):
                     yield Select([("you (keyboard)", KEYBOARD)], id="teacher", value=KEYBOARD,
                                  allow_blank=False, compact=True)
                     yield Label("Rounds")
-                    yield Input(str(self.defaults.get("rounds", 3)), id="rounds", type="integer", compact=True)
+                    rounds = self.defaults.get("rounds", SessionSpec.rounds)
+                    yield Input(str(rounds), id="rounds", type="integer", compact=True)
                     yield Label("Episodes/round")
-                    yield Input(str(self.defaults.get("episodes_per_round", 10)), id="episodes", type="integer",
-                                compact=True)
+                    episodes = self.defaults.get("episodes_per_round", SessionSpec.episodes_per_round)
+                    yield Input(str(episodes), id="episodes", type="integer", compact=True)
                 yield Static("", id="task-info")
                 yield Static("", id="start-problem")
                 yield Button("Start (ctrl+s)", id="start", variant="primary", compact=True)
