@@ -211,6 +211,33 @@ def test_a_dry_run_estimates_from_the_jobs_finished_in_the_directory(tiny_local,
     assert "nothing to run: every cell has finished" in capsys.readouterr().out
 
 
+def test_an_archive_holds_the_results_without_sessions_and_a_rerun_from_it_skips_them(
+    tiny_local, tmp_path, capsys
+):
+    toml, directory, _ = tiny_local
+    archive = tmp_path / "archive"
+    assert main(["bench", "archive", str(directory), "--out", str(archive)]) == 0
+    assert "archived 4 finished cell(s)" in capsys.readouterr().out
+    files = sorted(str(p.relative_to(archive)) for p in archive.rglob("*") if p.is_file())
+    assert not any("session" in f or f.startswith("shared") for f in files)
+    ids = [c.id for c in load_sweep(str(toml)).cells]
+    for i in ids:
+        kept = archive / "cells" / i / "result.json"
+        assert kept.read_bytes() == (directory / "cells" / i / "result.json").read_bytes()
+    # The report reads the archive as it reads the sweep.
+    for source, out in ((directory, tmp_path / "a"), (archive, tmp_path / "b")):
+        assert main(["bench", "report", str(source), "--out", str(out)]) == 0
+    assert (tmp_path / "a" / "tiny.json").read_bytes() == (tmp_path / "b" / "tiny.json").read_bytes()
+    # A sweep resumed into the archive has nothing left to run.
+    assert sweep_cli(toml, archive, "--dry-run") == 0
+    assert "nothing to run: every cell has finished" in capsys.readouterr().out
+    # Bad input: not a sweep directory, or the sweep itself as the archive.
+    assert main(["bench", "archive", str(tmp_path / "nowhere"), "--out", str(tmp_path / "x")]) == 1
+    assert "not a sweep directory" in capsys.readouterr().err
+    assert main(["bench", "archive", str(directory), "--out", str(directory)]) == 1
+    assert "another directory" in capsys.readouterr().err
+
+
 def test_job_times_are_medians_of_their_kind_and_fill_the_free_worker():
     known = {("cell", "a", "x"): [10.0, 30.0, 20.0], ("cell", "*", "x"): [10.0, 30.0, 20.0, 60.0],
              ("cell", "*", "y"): [5.0, 7.0]}

@@ -1,5 +1,6 @@
 """The benchmarks: `aia bench step`, `policy`, `eval`, `compare`, `latency`, `retrain`,
-`oracle`, and the sweeps that reproduce the paper: `sweep`, `report`, `presets`, `scaling`."""
+`oracle`, and the sweeps that reproduce the paper: `sweep`, `report`, `archive`, `presets`,
+`scaling`."""
 
 from __future__ import annotations
 
@@ -309,6 +310,20 @@ def cmd_bench_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_archive(args: argparse.Namespace) -> int:
+    from aia_engine.bench.sweep.store import SweepStore
+
+    source, out = Path(args.sweep_dir), Path(args.out)
+    if not (source / "sweeps").is_dir():
+        raise CliError(f"{source}: not a sweep directory (no sweeps/ in it); run `aia bench sweep` first")
+    if out.resolve() == source.resolve():
+        raise CliError(f"{out}: the archive must be another directory than the sweep")
+    copied = SweepStore(source).archive(out)
+    results = sum(p.name == "result.json" for p in copied)
+    _say(f"archived {results} finished cell(s) of {source} into {out} (no sessions)")
+    return 0
+
+
 def cmd_bench_scaling(args: argparse.Namespace) -> int:
     from aia_engine.bench.sweep.config import SweepConfigError
     from aia_engine.bench.sweep.executors import import_ray
@@ -401,6 +416,14 @@ def _add_sweep_parsers(bench_sub: argparse._SubParsersAction) -> None:
     rep.add_argument("--sweep", action="append",
                      help="only this sweep (repeatable; default: every sweep run into SWEEPDIR)")
     rep.set_defaults(func=cmd_bench_report)
+
+    arc = bench_sub.add_parser(
+        "archive", help="copy a sweep's results, without its sessions, to commit or resume from"
+    )
+    arc.add_argument("sweep_dir", metavar="SWEEPDIR", help="the sweep directory")
+    arc.add_argument("--out", required=True,
+                     help="where the manifests and each finished cell's result.json and log go")
+    arc.set_defaults(func=cmd_bench_archive)
 
     pre = bench_sub.add_parser("presets", help="the sweep presets and their cell counts")
     pre.set_defaults(func=cmd_bench_presets)

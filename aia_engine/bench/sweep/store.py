@@ -16,6 +16,10 @@ run into it.
 
 Cells are keyed by id, not by sweep, so presets run into one directory share every cell they
 have in common (table2's cells are fig7's).
+
+An archive (``SweepStore.archive``) is the same layout less the sessions: the manifests, the
+runs, and each cell's result.json and log.txt. It is small enough to commit, `aia bench report`
+reads it as it reads the sweep, and a sweep re-run into a copy of it skips the cells it holds.
 """
 
 from __future__ import annotations
@@ -116,6 +120,21 @@ class SweepStore:
     def runs(self) -> list[dict]:
         path = self.path / "runs.jsonl"
         return read_journal(path).events if path.exists() else []
+
+    def archive(self, to: Path) -> list[Path]:
+        """Copy what the reports and a resumed sweep need, and no session, into ``to``: the
+        manifests, runs.jsonl, and each finished cell's result.json with its log.txt."""
+        wanted = [self.path / "runs.jsonl", *sorted((self.path / "sweeps").glob("*.json"))]
+        for result in sorted((self.path / "cells").glob(f"**/{RESULT}")):
+            wanted += [result, result.with_name("log.txt")]
+        copied = []
+        for source in wanted:
+            if source.is_file():
+                target = Path(to) / source.relative_to(self.path)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                write_bytes_atomic(target, source.read_bytes())
+                copied.append(target)
+        return copied
 
     @staticmethod
     def log(directory: Path, text: str) -> None:
