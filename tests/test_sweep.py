@@ -334,7 +334,9 @@ def synthetic_sweep(directory: Path, name: str = "demo", description: str = "") 
             path = [bc] if method == "bc" else [bc, (bc + final) / 2, final]
             rounds = [
                 {"round": r, "success_rate": v, "stage_names": STAGES, "stage_rates": [1.0, (1 + v) / 2, v],
-                 "eval_episodes": 50, "interventions_per_episode": 1.0 if r else 0.0}
+                 "eval_episodes": 50, "interventions_per_episode": 1.0 if r else 0.0,
+                 "mean_length": 100.0 + 10 * r, "alpha": 0.5 if r else 1.0, "teaching_success": v,
+                 "counts": {"n_pos": 40, "n_neg": 10 * seed, "n_cor": 10 * r}, "f_cor": r / (4 + seed)}
                 for r, v in enumerate(path)
             ]
             result = {**cell, "rounds": rounds, "final_round": len(path) - 1, "work": cell["id"]}
@@ -384,6 +386,13 @@ def test_report_means_intervals_and_verdicts_are_exact(tmp_path):
         assert aia["paper_stages"] == [
             ["correct trajectory", 100], ["approach button", 100], ["press correctly", 96],
         ]
+    # How the teaching went, after the last round: means over seeds 0, 1, 2.
+    teaching = aia["teaching"]
+    assert teaching["n_cor"] == pytest.approx(20) and teaching["n_neg"] == pytest.approx(10)
+    assert teaching["f_cor"] == pytest.approx((2 / 4 + 2 / 5 + 2 / 6) / 3)
+    assert teaching["alpha"] == pytest.approx(0.5) and teaching["teaching_success"] == pytest.approx(0.7)
+    assert rows[("push_button", "bc-20", 0)]["teaching"] is None
+    assert "| push\\_button | aia | 100 → 120 | 1.0 | 20 | 10 | 0.41 | 0.50 | 70% |" in text
     assert "## Cumulative stage success (Table II form)" in text
     assert "push\\_button/eva/s0" in text.split("## Cells not finished")[1]
 

@@ -137,6 +137,8 @@ def aggregate(page: Page, paper: dict | None) -> dict:
                 "interventions_per_episode": _mean_of(
                     r.get("interventions_per_episode") for _, r in entries if round_ > 0
                 ),
+                "teaching": teaching_means([r for _, r in entries]) if round_ > 0 else None,
+                "mean_length": _mean_of(r.get("mean_length") for _, r in entries),
                 "paper": paper_success(paper, task, method, demos, round_, is_final),
                 "paper_stages": paper_stages(paper, task, method, demos) if is_final else None,
             }
@@ -221,6 +223,18 @@ def compare_labels(page: Page, labels: dict[str, str], a: str, b: str) -> list[d
             }
         )
     return out
+
+
+def teaching_means(records: list[dict]) -> dict:
+    """Means over seeds of how a round's teaching went: what explains a method's figure."""
+    counts = [r.get("counts") or {} for r in records]
+    return {
+        "n_cor": _mean_of(c.get("n_cor") for c in counts),
+        "n_neg": _mean_of(c.get("n_neg") for c in counts),
+        "f_cor": _mean_of(r.get("f_cor") for r in records),
+        "alpha": _mean_of(r.get("alpha") for r in records),
+        "teaching_success": _mean_of(r.get("teaching_success") for r in records),
+    }
 
 
 def _mean_of(values) -> float | None:
@@ -329,6 +343,7 @@ def markdown(data: dict, stem: str, layout: dict) -> str:
     if data["aia_vs_ceil"]:
         lines += _comparison(data["aia_vs_ceil"])
     lines += _rounds_table(data, stem)
+    lines += _teaching_table(data)
     if layout.get("stages"):
         lines += _stage_tables(data)
     if c["missing"]:
@@ -409,6 +424,43 @@ def _rounds_table(data: dict, stem: str) -> list[str]:
             figures = " | ".join(_figure(by.get((task, label, k))) for k in rounds)
             lines.append(f"| {md(task)} | {md(label)} | {figures} |")
     return lines + [""]
+
+
+def _teaching_table(data: dict) -> list[str]:
+    finals = [r for r in data["rows"] if r["final"] and r["teaching"]]
+    if not finals:
+        return []
+    start = {(r["task"], r["label"]): r for r in data["rows"] if r["round"] == 0}
+    lines = [
+        "## How the teaching went",
+        "",
+        (
+            "Means over seeds. Evaluation length: steps per evaluation episode after round 0 and "
+            "after the last round (an episode that fails runs to the task's step limit). "
+            "Take-overs and teaching success: per teaching episode of the last round. N\\_cor "
+            "(correction steps) and N\\_neg (agent steps marked bad) over all rounds; F\\_cor = "
+            "N\\_cor / (N\\_pos + N\\_neg); α: the correction weight of the last retraining."
+        ),
+        "",
+        "| task | method | evaluation length | take-overs | N\\_cor | N\\_neg | F\\_cor | α "
+        "| teaching success |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in finals:
+        t = r["teaching"]
+        first = start.get((r["task"], r["label"]), {}).get("mean_length")
+        length = f"{_num(first, 0)} → {_num(r['mean_length'], 0)}"
+        success = _pct(t["teaching_success"]) if t["teaching_success"] is not None else "–"
+        lines.append(
+            f"| {md(r['task'])} | {md(r['label'])} | {length} | "
+            f"{_num(r['interventions_per_episode'], 1)} | {_num(t['n_cor'], 0)} | "
+            f"{_num(t['n_neg'], 0)} | {_num(t['f_cor'], 2)} | {_num(t['alpha'], 2)} | {success} |"
+        )
+    return lines + [""]
+
+
+def _num(x: float | None, digits: int) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
 
 
 def _stage_tables(data: dict) -> list[str]:
