@@ -293,15 +293,19 @@ def cmd_bench_presets(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_bench_report(args: argparse.Namespace) -> int:
-    from aia_engine.bench.sweep.report import collect_pages, write_report
-
-    missing = [d for d in args.sweep_dirs if not (Path(d) / "sweeps").is_dir()]
+def _require_sweep_dirs(dirs: list[str]) -> None:
+    missing = [d for d in dirs if not (Path(d) / "sweeps").is_dir()]
     if missing:
         raise CliError(
             f"{', '.join(missing)}: not a sweep directory (no sweeps/ in it); "
             "run `aia bench sweep` first"
         )
+
+
+def cmd_bench_report(args: argparse.Namespace) -> int:
+    from aia_engine.bench.sweep.report import collect_pages, write_report
+
+    _require_sweep_dirs(args.sweep_dirs)
     pages = collect_pages([Path(d) for d in args.sweep_dirs], args.sweep)
     if not pages:
         raise CliError(f"no sweep named {', '.join(args.sweep)} in {', '.join(args.sweep_dirs)}")
@@ -311,15 +315,14 @@ def cmd_bench_report(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_archive(args: argparse.Namespace) -> int:
-    from aia_engine.bench.sweep.store import SweepStore
+    from aia_engine.bench.sweep.store import RESULT, SweepStore
 
+    _require_sweep_dirs([args.sweep_dir])
     source, out = Path(args.sweep_dir), Path(args.out)
-    if not (source / "sweeps").is_dir():
-        raise CliError(f"{source}: not a sweep directory (no sweeps/ in it); run `aia bench sweep` first")
     if out.resolve() == source.resolve():
         raise CliError(f"{out}: the archive must be another directory than the sweep")
     copied = SweepStore(source).archive(out)
-    results = sum(p.name == "result.json" for p in copied)
+    results = sum(p.name == RESULT for p in copied)
     _say(f"archived {results} finished cell(s) of {source} into {out} (no sessions)")
     return 0
 
