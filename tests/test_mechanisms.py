@@ -6,10 +6,13 @@ import numpy as np
 import pytest
 
 from aia_engine.aia import (
+    ALL_VARIANTS,
+    CEILING_VARIANT,
     VARIANTS,
     alpha_ceil,
     alpha_constant,
     alpha_correction_frequency,
+    ceiling_steps,
     compensate_delay,
     correction_frequency,
     correction_segments,
@@ -24,6 +27,7 @@ from conftest import make_episode
 G, B, C, I = Feedback.GOOD, Feedback.BAD, Feedback.CORRECTION, Feedback.IDLE
 D, A, H = Source.DEMO, Source.AGENT, Source.TEACHER
 END, INTERP, MIRROR, DIRECT, UNIFORM = VARIANTS
+CEILING = CEILING_VARIANT
 
 
 # --- trajectory standardisation ---------------------------------------------------------------
@@ -52,39 +56,80 @@ def trajectory(joint0, gripper, feedback=None):
 SHORT = trajectory([1, 2, 3, 4], [1, -1, -1, 1], feedback=[G, B, C, I])
 LONG = trajectory(np.arange(1, 11), [1, 1, 1, -1, -1, -1, -1, 1, 1, 1])
 
-# variant -> (index, joint-0 deltas, gripper, proprio[:, 0])
+# variant -> (index, joint-0 deltas, gripper, proprio[:, 0]). Joint deltas as recorded at the
+# nearest source step (the default, AIA's, CEILing's convention).
 SHORT_TO_7 = {
     END: (
         [0, 1, 2, 3, 3, 3, 3], [1, 2, 3, 4, 0, 0, 0], [1, -1, -1, 1, 1, 1, 1],
         [0, 10, 20, 30, 30, 30, 30],
     ),
-    # sampled at 0, 0.5, 1, ..., 3; commanded joint 0 there: 0, 0.5, 1, 2, 3, 4.5, 6
+    # sampled at 0, 0.5, 1, ..., 3 (nearest steps 0 1 1 2 2 3 3); proprio interpolated there
     INTERP: (
-        [0, 1, 1, 2, 2, 3, 3], [.5, .5, 1, 1, 1.5, 1.5, 4], [1, -1, -1, -1, -1, 1, 1],
+        [0, 1, 1, 2, 2, 3, 3], [1, 2, 2, 3, 3, 4, 4], [1, -1, -1, -1, -1, 1, 1],
         [0, 5, 10, 15, 20, 25, 30],
     ),
     # walk 0 1 2 3 2 1 0 1 2 3 (10 steps), sampled at 0, 1.5, 3, ..., 9
     MIRROR: (
-        [0, 2, 3, 1, 0, 2, 3], [2, 4, -4, -2, 2, 4, 4], [1, -1, 1, -1, 1, -1, 1],
+        [0, 2, 3, 1, 0, 2, 3], [1, 3, 4, 2, 1, 3, 4], [1, -1, 1, -1, 1, -1, 1],
         [0, 15, 30, 15, 0, 15, 30],
+    ),
+    # CEILing pads with the last step, everything as recorded, proprio included
+    CEILING: (
+        [0, 1, 2, 3, 3, 3, 3], [1, 2, 3, 4, 4, 4, 4], [1, -1, -1, 1, 1, 1, 1],
+        [0, 10, 20, 30, 30, 30, 30],
     ),
 }
 SHORT_TO_7[DIRECT] = SHORT_TO_7[UNIFORM] = SHORT_TO_7[INTERP]
 
 LONG_TO_6 = {
-    # sampled at 0, 1.8, 3.6, 5.4, 7.2, 9; commanded joint 0 there: 0, 2.6, 8.4, 17.4, 29.6, 45
+    # sampled at 0, 1.8, 3.6, 5.4, 7.2, 9 (nearest steps 0 2 4 5 7 9)
     INTERP: (
-        [0, 2, 4, 5, 7, 9], [2.6, 5.8, 9, 12.2, 15.4, 10], [1, 1, -1, -1, 1, 1],
-        [0, 18, 36, 54, 72, 90],
+        [0, 2, 4, 5, 7, 9], [1, 3, 5, 6, 8, 10], [1, 1, -1, -1, 1, 1], [0, 18, 36, 54, 72, 90],
     ),
     DIRECT: (
         [0, 1, 2, 3, 4, 9], [1, 2, 3, 4, 5, 10], [1, 1, 1, -1, -1, 1], [0, 10, 20, 30, 40, 90],
     ),
     UNIFORM: (
-        [0, 2, 4, 5, 7, 9], [3, 7, 5, 13, 17, 10], [1, 1, -1, -1, 1, 1], [0, 20, 40, 50, 70, 90],
+        [0, 2, 4, 5, 7, 9], [1, 3, 5, 6, 8, 10], [1, 1, -1, -1, 1, 1], [0, 20, 40, 50, 70, 90],
+    ),
+    # round(linspace(0, 9, 6)) = round(0, 1.8, 3.6, 5.4, 7.2, 9)
+    CEILING: (
+        [0, 2, 4, 5, 7, 9], [1, 3, 5, 6, 8, 10], [1, 1, -1, -1, 1, 1], [0, 20, 40, 50, 70, 90],
     ),
 }
 LONG_TO_6[END] = LONG_TO_6[MIRROR] = LONG_TO_6[INTERP]
+
+# The ablation aia-std-rescaled: joint deltas rescaled to keep the total displacement.
+SHORT_TO_7_RESCALED = {
+    END: SHORT_TO_7[END],
+    # commanded joint 0 at 0, 0.5, 1, ..., 3: 0, 0.5, 1, 2, 3, 4.5, 6
+    INTERP: (
+        [0, 1, 1, 2, 2, 3, 3], [.5, .5, 1, 1, 1.5, 1.5, 4], [1, -1, -1, -1, -1, 1, 1],
+        [0, 5, 10, 15, 20, 25, 30],
+    ),
+    # a reflected stretch moves back: its deltas are negated
+    MIRROR: (
+        [0, 2, 3, 1, 0, 2, 3], [2, 4, -4, -2, 2, 4, 4], [1, -1, 1, -1, 1, -1, 1],
+        [0, 15, 30, 15, 0, 15, 30],
+    ),
+}
+SHORT_TO_7_RESCALED[DIRECT] = SHORT_TO_7_RESCALED[UNIFORM] = SHORT_TO_7_RESCALED[INTERP]
+
+LONG_TO_6_RESCALED = {
+    # commanded joint 0 at 0, 1.8, 3.6, 5.4, 7.2, 9: 0, 2.6, 8.4, 17.4, 29.6, 45
+    INTERP: (
+        [0, 2, 4, 5, 7, 9], [2.6, 5.8, 9, 12.2, 15.4, 10], [1, 1, -1, -1, 1, 1],
+        [0, 18, 36, 54, 72, 90],
+    ),
+    DIRECT: LONG_TO_6[DIRECT],
+    UNIFORM: (
+        [0, 2, 4, 5, 7, 9], [3, 7, 5, 13, 17, 10], [1, 1, -1, -1, 1, 1], [0, 20, 40, 50, 70, 90],
+    ),
+}
+LONG_TO_6_RESCALED[END] = LONG_TO_6_RESCALED[MIRROR] = LONG_TO_6_RESCALED[INTERP]
+
+AS_RECORDED = [(v, False) for v in ALL_VARIANTS]
+RESCALED = [(v, True) for v in VARIANTS]
 
 
 def check(result, source, expected):
@@ -104,16 +149,16 @@ def check(result, source, expected):
         assert out[name].dtype == value.dtype, name
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
-def test_short_trajectory_is_extended(variant):
-    result = standardise(SHORT, length=7, variant=variant)
-    check(result, SHORT, SHORT_TO_7[variant])
+@pytest.mark.parametrize("variant, rescale", AS_RECORDED + RESCALED)
+def test_short_trajectory_is_extended(variant, rescale):
+    result = standardise(SHORT, length=7, variant=variant, rescale_deltas=rescale)
+    check(result, SHORT, (SHORT_TO_7_RESCALED if rescale else SHORT_TO_7)[variant])
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
-def test_long_trajectory_is_truncated(variant):
-    result = standardise(LONG, length=6, variant=variant)
-    check(result, LONG, LONG_TO_6[variant])
+@pytest.mark.parametrize("variant, rescale", AS_RECORDED + RESCALED)
+def test_long_trajectory_is_truncated(variant, rescale):
+    result = standardise(LONG, length=6, variant=variant, rescale_deltas=rescale)
+    check(result, LONG, (LONG_TO_6_RESCALED if rescale else LONG_TO_6)[variant])
 
 
 def test_labels_are_taken_from_the_nearest_step_never_blended():
@@ -122,10 +167,69 @@ def test_labels_are_taken_from_the_nearest_step_never_blended():
     np.testing.assert_array_equal(out["frames"][:, 0, 0, 0], [0, 1, 1, 2, 2, 3, 3])
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
+def random_trajectory(steps, seed):
+    rng = np.random.default_rng(seed)
+    return {
+        "proprio": rng.normal(size=(steps, 8)).astype(np.float32),
+        "actions": np.c_[
+            rng.normal(0, 0.05, (steps, 7)), rng.choice([-1.0, 1.0], steps)
+        ].astype(np.float32),
+        "weights": rng.random(steps).astype(np.float32),
+    }
+
+
+@pytest.mark.parametrize("variant", ALL_VARIANTS)
+@pytest.mark.parametrize("steps, length", [(1, 4), (2, 5), (3, 150), (149, 150), (151, 150), (400, 150)])
+def test_actions_are_the_nearest_recorded_steps(variant, steps, length):
+    """Every output step's action is the one recorded at its source step (CEILing's
+    convention), except end extension's appended hold steps, which hold still (mirror
+    extension end-extends a single step: it has nothing to reflect)."""
+    arrays = random_trajectory(steps, steps)
+    result = standardise(arrays, length=length, variant=variant)
+    expected = arrays["actions"][result.index].copy()
+    if (variant == END or (variant == MIRROR and steps == 1)) and steps < length:
+        expected[steps:, :7] = 0
+    np.testing.assert_array_equal(result.arrays["actions"], expected)
+    np.testing.assert_array_equal(result.arrays["weights"], arrays["weights"][result.index])
+
+
+def downsample_traj(traj, target_len):
+    """CEILing's src/utils.py, verbatim: the reference for its padding and subsampling."""
+    if len(traj) == target_len:
+        return traj
+    elif len(traj) < target_len:
+        return traj + [traj[-1]] * (target_len - len(traj))
+    else:
+        indeces = np.linspace(start=0, stop=len(traj) - 1, num=target_len)
+        indeces = np.round(indeces).astype(int)
+        return np.array([traj[i] for i in indeces])
+
+
+def test_ceiling_rounds_halves_to_even_as_its_code_does():
+    # linspace(0, 3, 3) = 0, 1.5, 3 and linspace(0, 5, 3) = 0, 2.5, 5: numpy rounds halves to even
+    np.testing.assert_array_equal(ceiling_steps(4, 3), [0, 2, 3])
+    np.testing.assert_array_equal(ceiling_steps(6, 3), [0, 2, 5])
+    np.testing.assert_array_equal(standardise(random_trajectory(6, 0), 3, INTERP).index, [0, 3, 5])
+    np.testing.assert_array_equal(ceiling_steps(2, 5), [0, 1, 1, 1, 1])
+    six = trajectory([1, 2, 3, 4, 5, 6], [1, 1, -1, -1, 1, 1])
+    out = standardise(six, length=3, variant=CEILING).arrays
+    np.testing.assert_array_equal(out["actions"][:, 0], [1, 3, 6])
+    np.testing.assert_array_equal(out["proprio"][:, 0], [0, 20, 50])  # as recorded, not interpolated
+
+
+@pytest.mark.parametrize("steps", [1, 2, 3, 7, 149, 150, 151, 152, 299, 300, 450])
+def test_ceiling_matches_its_reference_code(steps):
+    arrays = {**random_trajectory(steps, steps), "feedback": np.arange(steps, dtype=np.uint8) % 4}
+    result = standardise(arrays, length=150, variant=CEILING)
+    for name, value in arrays.items():
+        reference = np.array(downsample_traj(list(value), 150))
+        np.testing.assert_array_equal(result.arrays[name], reference, err_msg=name)
+
+
+@pytest.mark.parametrize("variant, rescale", AS_RECORDED + RESCALED)
 @pytest.mark.parametrize("source", [SHORT, LONG], ids=["short", "long"])
-def test_terminal_step_is_preserved(variant, source):
-    result = standardise(source, length=7 if source is SHORT else 6, variant=variant)
+def test_terminal_step_is_preserved(variant, rescale, source):
+    result = standardise(source, length=7 if source is SHORT else 6, variant=variant, rescale_deltas=rescale)
     out = result.arrays
     assert result.index[-1] == len(source["actions"]) - 1
     for name in ("frames", "proprio", "source", "weights"):
@@ -140,15 +244,9 @@ def test_terminal_step_is_preserved(variant, source):
 @pytest.mark.parametrize(
     "steps, length", [(1, 4), (2, 5), (3, 150), (9, 9), (149, 150), (151, 150), (400, 150)]
 )
-def test_total_joint_displacement_is_preserved(variant, steps, length):
-    rng = np.random.default_rng(steps)
-    arrays = {
-        "proprio": rng.normal(size=(steps, 8)).astype(np.float32),
-        "actions": np.c_[
-            rng.normal(0, 0.05, (steps, 7)), rng.choice([-1.0, 1.0], steps)
-        ].astype(np.float32),
-    }
-    out = standardise(arrays, length=length, variant=variant).arrays
+def test_rescaling_preserves_the_total_joint_displacement(variant, steps, length):
+    arrays = random_trajectory(steps, steps)
+    out = standardise(arrays, length=length, variant=variant, rescale_deltas=True).arrays
     assert out["actions"].shape == (length, 8) and out["proprio"].shape == (length, 8)
     assert set(np.unique(out["actions"][:, 7])) <= {-1.0, 1.0}
     if variant == DIRECT and steps > length:
@@ -158,14 +256,15 @@ def test_total_joint_displacement_is_preserved(variant, steps, length):
     )
 
 
-def test_direct_truncation_keeps_recorded_deltas():
-    out = standardise(LONG, length=6, variant=DIRECT).arrays
+@pytest.mark.parametrize("rescale", [False, True])
+def test_direct_truncation_keeps_recorded_deltas(rescale):
+    out = standardise(LONG, length=6, variant=DIRECT, rescale_deltas=rescale).arrays
     np.testing.assert_array_equal(out["actions"], LONG["actions"][[0, 1, 2, 3, 4, 9]])
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
-def test_standard_length_is_left_unchanged(variant):
-    result = standardise(SHORT, length=4, variant=variant)
+@pytest.mark.parametrize("variant, rescale", AS_RECORDED + RESCALED)
+def test_standard_length_is_left_unchanged(variant, rescale):
+    result = standardise(SHORT, length=4, variant=variant, rescale_deltas=rescale)
     np.testing.assert_array_equal(result.index, [0, 1, 2, 3])
     for name, value in SHORT.items():
         np.testing.assert_array_equal(result.arrays[name], value, err_msg=name)
@@ -173,22 +272,28 @@ def test_standard_length_is_left_unchanged(variant):
 
 def test_single_step_trajectory():
     one = trajectory([2], [-1])
-    for variant in VARIANTS:
-        out = standardise(one, length=3, variant=variant).arrays
+    for variant, rescale in AS_RECORDED + RESCALED:
+        out = standardise(one, length=3, variant=variant, rescale_deltas=rescale).arrays
         assert (out["proprio"] == one["proprio"][0]).all()
         gripper = out["actions"][:, 7].tolist()
         joint0 = out["actions"][:, 0].tolist()
         assert gripper == [-1, -1, -1]
-        # end (and mirror: nothing to reflect) hold after the step; interpolation holds before it
-        assert joint0 == ([2, 0, 0] if variant in (END, MIRROR) else [0, 0, 2]), variant
+        # end (and mirror: nothing to reflect) hold after the step; CEILing repeats it; so does
+        # interpolation as recorded, while rescaled interpolation holds before it
+        if variant in (END, MIRROR):
+            assert joint0 == [2, 0, 0], variant
+        else:
+            assert joint0 == ([0, 0, 2] if rescale else [2, 2, 2]), (variant, rescale)
 
 
 def test_mirror_extension_of_two_steps_walks_back_and_forth():
     two = trajectory([1, 3], [1, -1])
     result = standardise(two, length=6, variant=MIRROR)  # walk 0 1 0 1 0 1: exactly 6 steps
     np.testing.assert_array_equal(result.index, [0, 1, 0, 1, 0, 1])
-    np.testing.assert_array_equal(result.arrays["actions"][:, 0], [1, -1, 1, -1, 1, 3])
+    np.testing.assert_array_equal(result.arrays["actions"][:, 0], [1, 3, 1, 3, 1, 3])
     np.testing.assert_array_equal(result.arrays["actions"][:, 7], [1, -1, 1, -1, 1, -1])
+    rescaled = standardise(two, length=6, variant=MIRROR, rescale_deltas=True)
+    np.testing.assert_array_equal(rescaled.arrays["actions"][:, 0], [1, -1, 1, -1, 1, 3])
 
 
 def test_episode_object_is_accepted():
@@ -204,9 +309,9 @@ def test_episode_object_is_accepted():
 
 def test_input_is_not_modified():
     before = {name: value.copy() for name, value in SHORT.items()}
-    for variant in VARIANTS:
-        standardise(SHORT, length=7, variant=variant)
-        standardise(SHORT, length=3, variant=variant)
+    for variant, rescale in AS_RECORDED + RESCALED:
+        standardise(SHORT, length=7, variant=variant, rescale_deltas=rescale)
+        standardise(SHORT, length=3, variant=variant, rescale_deltas=rescale)
     for name, value in before.items():
         np.testing.assert_array_equal(SHORT[name], value)
 
@@ -222,6 +327,8 @@ def test_standardise_rejects_bad_input():
         standardise({**SHORT, "feedback": SHORT["feedback"][:3]})
     with pytest.raises(ValueError, match="empty"):
         standardise({"proprio": np.zeros((0, 8)), "actions": np.zeros((0, 8))})
+    with pytest.raises(ValueError, match="cannot rescale"):
+        standardise(SHORT, variant=CEILING, rescale_deltas=True)
 
 
 # --- feedback delay compensation --------------------------------------------------------------

@@ -9,6 +9,10 @@ A variant names what happens to a trajectory of T steps when T < L (extension) a
     mirror_extension_linear_truncation    mirror extension         linear
     interp_direct_truncation              linear                   direct
     interp_uniform_truncation             linear                   uniform sampling
+    ceiling_pad_subsample                 pad (CEILing)            subsample (CEILing)
+
+The first five are the paper's (Fig. 6a, AIA's); the last is what CEILing's code does to every
+trajectory (``downsample_traj`` in its src/utils.py), the baselines' standardisation.
 
 - linear (both ways): output step i sits at source time t_i = i (T-1)/(L-1), so the first and
   the last steps line up. Proprioception is interpolated linearly at t_i.
@@ -22,21 +26,25 @@ A variant names what happens to a trajectory of T steps when T < L (extension) a
 - direct truncation: the first L-1 steps plus the terminal step, copied as they are.
 - uniform sampling truncation: L source steps evenly spaced, first and last included
   (round(t_i), halves rounded up).
+- CEILing's pad: the T steps, then L-T copies of the last step, every array as recorded (its
+  action and its label too). CEILing's subsample: source steps round(linspace(0, T-1, L)) with
+  numpy's rounding (halves to even), every array as recorded. Nothing is interpolated.
 
 What each array becomes:
-- frames, scene frames, source, feedback, stages, weights and the gripper command (last action
-  dimension, +-1) are discrete or must not be blended: each output step takes them from its
-  nearest source step, round(t_i) with halves rounded up. The returned ``index`` holds that
-  source step for every output step.
-- joint deltas are displacements per step, so resampling changes their time scale. With
-  C(t) the commanded joint position (the running sum of deltas, C(k) = a_0 + ... + a_{k-1},
-  linear between steps), the joint delta of output step i < L-1 is C(t_{i+1}) - C(t_i): the
-  displacement between consecutive resampled time points (about (T-1)/(L-1) times the local
-  delta). The last output step is the terminal step itself, so it keeps the terminal delta
-  a_{T-1}. Hence the joint deltas of the linear, mirror, uniform and end-extension outputs sum
-  to the same total displacement as the input; only direct truncation, which drops steps
-  outright and leaves the time scale alone, keeps its deltas as recorded (and loses the motion
-  of the dropped steps). A reflected stretch moves back, so its deltas are negated.
+- frames, scene frames, source, feedback, stages, weights and the whole action (joint deltas and
+  the gripper command) come from each output step's nearest source step, round(t_i) with halves
+  rounded up: every (observation, action) pair the policy learns from is one that was recorded,
+  CEILing's convention, fixed before any result. The returned ``index`` holds that source step
+  for every output step.
+- proprioception is interpolated at t_i by the linear variants (the one array that varies
+  smoothly between recorded steps); the CEILing variant takes it as recorded too.
+- ``rescale_deltas`` (the ablation ``aia-std-rescaled``, not AIA) treats joint deltas as
+  displacements instead: with C(t) the commanded joint position (the running sum of deltas,
+  C(k) = a_0 + ... + a_{k-1}, linear between steps), the joint delta of output step i < L-1 is
+  C(t_{i+1}) - C(t_i), about (T-1)/(L-1) times the local delta, and the last output step keeps
+  the terminal delta a_{T-1}. Then the linear, mirror, uniform and end-extension outputs sum to
+  the input's total displacement (a reflected stretch moves back, so its deltas are negated);
+  direct truncation still copies its deltas as recorded.
 
 Terminal states are preserved: the last output step shows the last input step (state, labels;
 its action too, except end extension, whose appended hold steps have zero joint deltas).
@@ -50,13 +58,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-VARIANTS = (
+VARIANTS = (  # the paper's five (Fig. 6a)
     "end_extension_linear_truncation",
     "interp_linear_truncation",
     "mirror_extension_linear_truncation",
     "interp_direct_truncation",
     "interp_uniform_truncation",
 )
+CEILING_VARIANT = "ceiling_pad_subsample"  # CEILing's downsample_traj: the baselines'
+ALL_VARIANTS = (*VARIANTS, CEILING_VARIANT)
 DEFAULT_LENGTH = 150
 JOINTS = 7  # action = 7 joint deltas + gripper command
 NEAREST_FIELDS = ("frames", "scene_frames", "source", "feedback", "stages", "weights")
@@ -71,43 +81,60 @@ def standardise(
     episode: Mapping[str, Any] | Any,
     length: int = DEFAULT_LENGTH,
     variant: str = "interp_linear_truncation",
+    rescale_deltas: bool = False,
 ) -> Standardised:
     """Resample an episode's per-step arrays to exactly ``length`` steps.
 
     ``episode`` is a mapping or an object (such as ``Episode``) with ``proprio`` (T, 8) and
     ``actions`` (T, 8), and optionally any of frames, scene_frames, source, feedback, stages,
-    weights; the arrays given come back, resampled, with their dtypes.
+    weights; the arrays given come back, resampled, with their dtypes. Joint deltas come from
+    the nearest source step as recorded unless ``rescale_deltas`` (an ablation) asks for them
+    to be rescaled to keep the total displacement.
     """
-    if variant not in VARIANTS:
+    if variant not in ALL_VARIANTS:
         raise ValueError(
-            f"unknown standardisation variant {variant!r}; one of: {', '.join(VARIANTS)}"
+            f"unknown standardisation variant {variant!r}; one of: {', '.join(ALL_VARIANTS)}"
         )
+    if rescale_deltas and variant == CEILING_VARIANT:
+        raise ValueError(f"{CEILING_VARIANT} takes every array as recorded: it cannot rescale deltas")
     if length < 2:
         raise ValueError(f"standard length must be at least 2, got {length}")
     arrays = _per_step_arrays(episode)
     arrays["index"] = np.arange(len(arrays["actions"]), dtype=np.int64)
     steps = len(arrays["actions"])
+    resample = _rescaled if rescale_deltas else _nearest
     if steps == length:
         out = {name: value.copy() for name, value in arrays.items()}
+    elif variant == CEILING_VARIANT:
+        out = _take(arrays, ceiling_steps(steps, length))
     elif steps > length:
         if variant == "interp_direct_truncation":
             out = _take(arrays, np.r_[0 : length - 1, steps - 1])
         elif variant == "interp_uniform_truncation":
             picked = _nearest_steps(steps, length)
-            out = _resample(arrays, picked.astype(np.float64), picked)
+            out = resample(arrays, picked.astype(np.float64), picked)
         else:
-            out = _linear(arrays, length)
+            out = _linear(arrays, length, resample)
     elif variant == "end_extension_linear_truncation" or (
         variant == "mirror_extension_linear_truncation" and steps == 1
     ):
         out = _end_extend(arrays, length)
     elif variant == "mirror_extension_linear_truncation":
         walk = _mirror_walk(steps, length)
-        out = _linear(_resample(arrays, walk.astype(np.float64), walk), length)
+        out = _linear(resample(arrays, walk.astype(np.float64), walk), length, resample)
     else:
-        out = _linear(arrays, length)
+        out = _linear(arrays, length, resample)
     index = out.pop("index")
     return Standardised(out, index)
+
+
+def ceiling_steps(steps: int, length: int) -> np.ndarray:
+    """The source step of each output step in CEILing's ``downsample_traj``: the last step
+    repeated to pad a short trajectory, ``round(linspace(0, steps-1, length))`` (numpy's
+    rounding, halves to even) to subsample a long one."""
+    if steps <= length:
+        return np.r_[0:steps, np.full(length - steps, steps - 1)].astype(np.int64)
+    return np.round(np.linspace(start=0, stop=steps - 1, num=length)).astype(np.int64)
 
 
 def _per_step_arrays(episode: Mapping[str, Any] | Any) -> dict[str, np.ndarray]:
@@ -141,27 +168,29 @@ def _nearest_steps(steps: int, length: int) -> np.ndarray:
     return (2 * i * (steps - 1) + (length - 1)) // (2 * (length - 1))
 
 
-def _linear(arrays: dict[str, np.ndarray], length: int) -> dict[str, np.ndarray]:
+def _linear(arrays: dict[str, np.ndarray], length: int, resample) -> dict[str, np.ndarray]:
     steps = len(arrays["actions"])
     times = np.arange(length, dtype=np.float64) * (steps - 1) / (length - 1)
-    return _resample(arrays, times, _nearest_steps(steps, length))
+    return resample(arrays, times, _nearest_steps(steps, length))
 
 
-def _resample(
+def _nearest(
     arrays: dict[str, np.ndarray], times: np.ndarray, nearest: np.ndarray
 ) -> dict[str, np.ndarray]:
-    """Sample at source ``times`` (the last one must be the terminal step, steps-1).
-
-    Proprioception is interpolated, joint deltas become displacements between consecutive
-    times, everything else comes from the ``nearest`` source step.
-    """
-    out = {
-        name: value[nearest]
-        for name, value in arrays.items()
-        if name not in ("proprio", "actions")
-    }
+    """Sample at source ``times``: proprioception interpolated, everything else (the actions
+    included) from the ``nearest`` source step as recorded."""
+    out = {name: value[nearest] for name, value in arrays.items() if name != "proprio"}
     proprio = arrays["proprio"]
     out["proprio"] = _lerp(proprio.astype(np.float64), times).astype(proprio.dtype)
+    return out
+
+
+def _rescaled(
+    arrays: dict[str, np.ndarray], times: np.ndarray, nearest: np.ndarray
+) -> dict[str, np.ndarray]:
+    """As ``_nearest``, but joint deltas become displacements between consecutive ``times``
+    (the last one must be the terminal step, steps-1, which keeps its own delta)."""
+    out = _nearest(arrays, times, nearest)
     actions = arrays["actions"]
     joint_deltas = actions[:, :JOINTS].astype(np.float64)
     commanded = np.concatenate([np.zeros((1, JOINTS)), np.cumsum(joint_deltas[:-1], axis=0)])
