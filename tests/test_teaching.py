@@ -109,14 +109,21 @@ def test_method_weights_follow_the_paper_and_ceil(tmp_path):
     env = TaskEnv("pick_and_lift")
     ep = run_teaching_episode(env, AlwaysWrong(), SimulatedHuman(PROFILES["expert"]), seed=1)
     env.close()
-    fb, src = ep.feedback, ep.source
+    # CEIL, HG-DAgger and IWR standardise as CEILing does: every trajectory 150 steps, each
+    # output step's labels (and weight) those of the recorded step it was taken from.
     ceil = build_training_set([], [ep], method("ceil"))
-    w = ceil.weights[0]
+    e, w = ceil.episodes[0], ceil.weights[0]
+    assert e.length == len(w) == 150
+    fb, src = e.feedback, e.source
     assert (w[fb == Feedback.BAD] == 0).all() and (w[fb == Feedback.GOOD] == 1).all()
     assert ceil.counts.n_cor >= 10 and ceil.alpha == pytest.approx((ceil.counts.n_pos + ceil.counts.n_neg) / ceil.counts.n_cor)
     assert np.allclose(w[fb == Feedback.CORRECTION], ceil.alpha)
-    hg = build_training_set([], [ep], method("hg_dagger")).weights[0]
-    assert (hg[src == Source.AGENT] == 0).all() and (hg[fb == Feedback.CORRECTION] == 1).all()
+    # HG-DAgger as CEILing's dagger: agent steps 0, corrections weighted by Eq. 1's alpha.
+    hg = build_training_set([], [ep], method("hg_dagger"))
+    assert hg.alpha == ceil.alpha
+    hw, hfb = hg.weights[0], hg.episodes[0].feedback
+    assert (hw[hg.episodes[0].source == Source.AGENT] == 0).all()
+    assert np.allclose(hw[hfb == Feedback.CORRECTION], ceil.alpha)
     aia = build_training_set([], [ep], method("aia"))
     assert aia.episodes[0].length == 150 and len(aia.weights[0]) == 150
     assert aia.alpha == 0.8  # F_cor >= 0.3 with an agent that is always wrong
@@ -130,15 +137,16 @@ def test_method_weights_follow_the_paper_and_ceil(tmp_path):
     assert [e.length for e in by_demos.episodes] == [30, 30, 30, 30]
     # Delay compensation on the recorded time line: the first 10 steps of each correction
     # segment weigh nothing, the rest alpha.
-    delayed = replace(method("ceil"), delay_truncation=10)
+    delayed = replace(method("ceil"), delay_truncation=10, standardise=None)
     w10 = build_training_set([], [ep], delayed).weights[0]
-    for start, end in correction_segments(fb):
+    for start, end in correction_segments(ep.feedback):
         assert (w10[start : min(start + 10, end)] == 0).all()
         assert np.allclose(w10[start + 10 : end], ceil.alpha)
-    # IWR: all corrections together weigh as much as every other step.
+    # IWR as CEILing's iwr: every agent step 1 (bad marks ignored), corrections Eq. 1's alpha.
     iwr = build_training_set([], [ep], method("iwr"))
-    wi = iwr.weights[0]
-    assert wi[fb == Feedback.CORRECTION].sum() == pytest.approx(wi[src == Source.AGENT].sum(), rel=1e-5)
+    wi, ifb = iwr.weights[0], iwr.episodes[0].feedback
+    assert (wi[iwr.episodes[0].source == Source.AGENT] == 1).all()
+    assert np.allclose(wi[ifb == Feedback.CORRECTION], ceil.alpha)
     assert {"bc", "eva", "iwr", "hg_dagger", "ceil", "aia"} <= set(methods())
 
 

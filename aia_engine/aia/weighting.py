@@ -8,10 +8,12 @@ The counts behind alpha are STEPS, cumulative over the session so far:
     N_cor  correction steps (exactly the steps alpha weights)
 The paper calls N_pos and N_neg "autonomous successes and failures"; counted in steps, CEIL's
 alpha = (N_pos+N_neg)/N_cor gives all corrections together the same total weight as all
-autonomous steps, which is what a per-step loss weight can balance, and it matches CEILing,
-the reference implementation, which counts labelled steps. Unlike CEILing (which counts its
-demonstration steps as positive) demonstration steps are left out by default: they are not
-autonomous executions. The alpha functions take the counts, so other readings can be fed in.
+other steps, which is what a per-step loss weight can balance, and it is what CEILing, the
+reference implementation, counts. CEILing also counts every demonstration step as positive,
+so Eq. 1 as CEIL runs it takes N_pos = demonstration steps + agent steps left good
+(``feedback_counts(count_demos=True)``, or the session's demonstration steps added to N_pos);
+Eq. 2 (AIA) measures corrections against autonomous executions, the agent's steps only.
+The alpha functions take the counts, so either reading can be fed in.
 """
 
 from __future__ import annotations

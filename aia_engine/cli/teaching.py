@@ -16,7 +16,7 @@ from aia_engine.errors import AiaError
 def cmd_methods(args: argparse.Namespace) -> int:
     from rich.table import Table
 
-    from aia_engine.teach.methods import methods, short_variant
+    from aia_engine.teach.methods import methods
 
     from rich import box
 
@@ -33,7 +33,7 @@ def cmd_methods(args: argparse.Namespace) -> int:
         alpha = f"{m.alpha_value:g}" if m.alpha == "constant" else m.alpha.replace("correction_", "")
         table.add_row(
             m.name, m.protocol, "+".join(trains), alpha if m.use_corrections else "-",
-            str(m.delay_truncation), f"{short_variant(m.standardise)} {'demos' if m.length_from_demos else m.length}" if m.standardise else "-",
+            str(m.delay_truncation), m.standardisation_label(),
         )
     console.print(table)
     for m in methods().values():

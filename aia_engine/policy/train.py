@@ -1,7 +1,9 @@
 """Training on per-step weighted loss, from scratch or fine-tuning an earlier policy.
 
 The loss is a weighted mean squared error on normalised actions (the Gaussian likelihood with a
-fixed sigma that CEILing uses, up to a constant): sum_t w_t * |a_t - pi(s_t)|^2 / sum_t w_t.
+fixed sigma that CEILing uses, up to a constant and a factor), normalised as CEILing's: the mean
+over the batch's real steps, sum_t w_t * |a_t - pi(s_t)|^2 / #steps. A weight therefore scales
+its step's pull on the update (alpha included), rather than only its share of the batch.
 Whole sequences are trained (no truncated backpropagation); the convolution runs only on real
 steps, not on padding.
 """
@@ -77,22 +79,29 @@ def random_shift(images: torch.Tensor, max_shift: int, generator: torch.Generato
     return out
 
 
-def weighted_loss(pred: torch.Tensor, target: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+def weighted_loss(
+    pred: torch.Tensor, target: torch.Tensor, weights: torch.Tensor, mask: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Mean over steps of w_t * |a_t - pi(s_t)|^2 (mean over the action's dimensions), as
+    CEILing's ``torch.cat(losses).mean()``; ``mask`` marks the real steps (padding is not a
+    step; its weight must be 0), all steps when None."""
     per_step = (pred - target).pow(2).mean(dim=-1)
-    return (per_step * weights).sum() / weights.sum().clamp_min(1e-8)
+    steps = mask.sum() if mask is not None else torch.tensor(per_step.numel())
+    return (per_step * weights).sum() / steps.clamp_min(1)
 
 
 def evaluate_loss(policy: ConvLSTMPolicy, data: SequenceDataset, batch_size: int = 16) -> float:
+    """The loss over every real step of ``data`` (the same mean over steps as training)."""
     policy.eval()
-    total, weight = 0.0, 0.0
+    total, steps = 0.0, 0
     with torch.no_grad():
         for i in range(0, len(data), batch_size):
             batch = data.batch(range(i, min(i + batch_size, len(data))))
-            w = float(batch.weights.sum())
-            total += float(weighted_loss(forward_batch(policy, batch), batch.actions, batch.weights)) * w
-            weight += w
+            loss = weighted_loss(forward_batch(policy, batch), batch.actions, batch.weights, batch.mask)
+            total += float(loss) * batch.frames
+            steps += batch.frames
     policy.train()
-    return total / weight if weight else float("nan")
+    return total / steps if steps else float("nan")
 
 
 def train(
@@ -112,20 +121,20 @@ def train(
     policy.train()
     start = time.perf_counter()
     for epoch in range(config.epochs):
-        losses, weights = [], []
+        losses, steps = [], []
         for batch in data.batches(config.batch_size, rng):
             if float(batch.weights.sum()) <= 0:
                 continue
             batch.images = random_shift(batch.images, config.augment_shift, shifts)
-            loss = weighted_loss(forward_batch(policy, batch), batch.actions, batch.weights)
+            loss = weighted_loss(forward_batch(policy, batch), batch.actions, batch.weights, batch.mask)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), config.grad_clip)
             optimiser.step()
             losses.append(loss.item())
-            weights.append(float(batch.weights.sum()))
+            steps.append(batch.frames)
             report.frames += batch.frames
-        train_loss = float(np.average(losses, weights=weights)) if losses else float("nan")
+        train_loss = float(np.average(losses, weights=steps)) if losses else float("nan")
         val_loss = evaluate_loss(policy, val) if val is not None else None
         report.train_loss.append(train_loss)
         if val_loss is not None:

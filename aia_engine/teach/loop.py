@@ -1,6 +1,7 @@
 """The round loop (the paper's Fig. 1), resumable at any point from the session journal.
 
-demonstrations -> BC pre-training (round 0) -> evaluation -> for each round: K teaching
+demonstrations -> BC pre-training (round 0, on the demonstrations standardised as the method
+standardises all of its data) -> evaluation -> for each round: K teaching
 episodes, each saved and journaled the moment it ends -> process, weight and aggregate
 everything so far -> fine-tune the previous round's policy -> evaluate -> next round.
 
@@ -32,7 +33,7 @@ from aia_engine.policy.fit import fit_policy
 from aia_engine.tasks.env import TaskEnv
 from aia_engine.teach.demos import record_oracle_episode
 from aia_engine.teach.methods import method as method_named
-from aia_engine.teach.processing import FeedbackCounts, build_training_set
+from aia_engine.teach.processing import FeedbackCounts, build_training_set, pretraining_set
 from aia_engine.teach.rollout import StepRecord, run_teaching_episode
 from aia_engine.teach.teacher import Teacher
 
@@ -114,7 +115,7 @@ def run_session(
                 teach_env = TaskEnv(spec.task, scene_camera=True)
             _demonstrations(session, env, state, progress)
             if 0 not in state.trained:
-                _pretrain(session, progress, resources)
+                _pretrain(session, method, progress, resources)
             if 0 not in state.evaluated:
                 _evaluate(session, 0, progress, resources)
             rounds = spec.rounds if method.protocol != "none" else 0
@@ -171,17 +172,22 @@ def _load_demos(session: Session) -> list:
     return [load_episode(session.demo_path(i)) for i in range(session.spec.initial_demos)]
 
 
-def _pretrain(session: Session, progress: Progress, resources: Resources) -> None:
+def _pretrain(session: Session, method, progress: Progress, resources: Resources) -> None:
+    """BC on the demonstrations, standardised as the method standardises all of its data."""
     spec = session.spec
-    demos = _load_demos(session)
+    demos, weights = pretraining_set(_load_demos(session), method)
     batches = max(1, int(np.ceil(len(demos) / TrainConfig().batch_size)))
     epochs = max(1, int(np.ceil(spec.pretrain_updates / batches)))
     config = TrainConfig(epochs=epochs, seed=spec.seed, threads=resources.train_threads)
-    progress.message(f"pre-training on {len(demos)} demonstrations ({epochs} epochs)")
+    progress.message(
+        f"pre-training on {len(demos)} demonstrations, standardised {method.standardisation_label()} "
+        f"({epochs} epochs)"
+    )
     progress.phase("training", 0, epochs)
     t0 = time.perf_counter()
     checkpoint, report = fit_policy(
-        demos, config, val_fraction=0.0, progress=lambda e, loss, val: progress.train_epoch(0, e, loss, val),
+        demos, config, weights=weights, val_fraction=0.0,
+        progress=lambda e, loss, val: progress.train_epoch(0, e, loss, val),
         info={"round": 0, "session": session.path.name},
     )
     path = session.checkpoint_path(0)

@@ -4,8 +4,9 @@ For every teaching episode, in this order (the order of aia_engine.aia):
 labels -> per-step weights (good 1, bad 0, correction alpha, idle 0) -> the method's filters
 (agent steps, bad labels, corrections) -> delay compensation (first k steps of each correction
 segment) -> optional Sirius down-weighting -> standardisation to the fixed length. Alpha comes
-from the session's cumulative counts over all teaching episodes so far. Demonstration steps
-weigh 1 and are standardised like the rest.
+from the session's cumulative counts over all teaching episodes so far (and, for Eq. 1, the
+demonstration steps, as CEILing counts them). Demonstration steps weigh 1 and are standardised
+like the rest, for pre-training (round 0) as for every later round.
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ from aia_engine.teach.methods import Method
 
 @dataclass(frozen=True)
 class FeedbackCounts:
-    """Steps, cumulative: agent steps left good, agent steps marked bad, correction steps."""
+    """Steps of teaching episodes, cumulative: agent steps left good, agent steps marked bad,
+    correction steps (demonstration steps are added where a rule counts them: ``alpha_for``)."""
 
     n_pos: int = 0
     n_neg: int = 0
@@ -65,15 +67,19 @@ class TrainingSet:
 
 
 def alpha_for(method: Method, counts: FeedbackCounts, demo_steps: int) -> float:
+    """The method's feedback factor from the teaching episodes' ``counts`` and the number of
+    recorded demonstration steps.
+
+    Eq. 1 counts as CEILing's code does: every demonstration step is a positive step (its
+    dataset counts each step it adds, demonstrations first). Eq. 2 is AIA's, and the paper
+    defines F_cor against autonomous executions: the agent's steps only.
+    """
     if method.alpha == "constant":
         return alpha_constant(method.alpha_value)
     if method.alpha == "ceil":
-        return alpha_ceil(counts.n_pos, counts.n_neg, counts.n_cor)
+        return alpha_ceil(demo_steps + counts.n_pos, counts.n_neg, counts.n_cor)
     if method.alpha == "correction_frequency":
         return alpha_correction_frequency(counts.n_pos, counts.n_neg, counts.n_cor)
-    if method.alpha == "iwr":
-        # All corrections together weigh as much as every other training step.
-        return (demo_steps + counts.n_pos + counts.n_neg) / counts.n_cor if counts.n_cor else 1.0
     raise ValueError(f"unknown alpha rule {method.alpha!r}")
 
 
@@ -106,22 +112,26 @@ def standardised(
         return episode, weights
     arrays = {name: getattr(episode, name) for name in ("frames", "proprio", "actions", "source", "feedback", "stages")}
     arrays["weights"] = weights
-    out = standardise(arrays, length, method.standardise).arrays
+    out = standardise(arrays, length, method.standardise, method.rescale_deltas).arrays
     resampled = replace(
         episode, scene_frames=None, **{k: out[k] for k in ("frames", "proprio", "actions", "source", "feedback", "stages")}
     )
     return resampled, out["weights"]
 
 
+def pretraining_set(demos: Sequence[Episode], method: Method) -> tuple[list[Episode], list[np.ndarray]]:
+    """Round 0's data: the demonstrations, weight 1, standardised as the method standardises
+    everything it trains on."""
+    length = standard_length(method, demos)
+    pairs = [standardised(ep, np.ones(ep.length, np.float32), method, length) for ep in demos]
+    return [e for e, _ in pairs], [w for _, w in pairs]
+
+
 def build_training_set(demos: Sequence[Episode], teaching: Sequence[Episode], method: Method) -> TrainingSet:
     counts = sum((FeedbackCounts.of(ep) for ep in teaching), FeedbackCounts())
     alpha = alpha_for(method, counts, sum(ep.length for ep in demos))
     length = standard_length(method, demos)
-    episodes, weights = [], []
-    for ep in demos:
-        e, w = standardised(ep, np.ones(ep.length, np.float32), method, length)
-        episodes.append(e)
-        weights.append(w)
+    episodes, weights = pretraining_set(demos, method)
     for ep in teaching:
         e, w = standardised(ep, episode_weights(ep, method, alpha), method, length)
         episodes.append(e)
