@@ -53,7 +53,7 @@ def tiny_sweep(tmp_path, methods) -> Path:
 
 def test_presets_expand_to_the_cells_the_paper_needs():
     counts = {name: len(load_sweep(name).cells) for name in preset_names()}
-    assert counts == {"fig6a": 15, "fig6b": 21, "fig6c": 9, "fig6d": 6, "fig7": 108, "quick": 12,
+    assert counts == {"fig6a": 18, "fig6b": 21, "fig6c": 9, "fig6d": 6, "fig7": 108, "quick": 12,
                       "table1": 72, "table2": 54, "teachers": 54}
     table1 = load_sweep("table1", Overrides(tasks=("push_button",), seeds=(0,)))
     # Readable, stable ids: the protocol's cells have no hash, the others a hash of what differs.
@@ -156,20 +156,27 @@ def test_tiny_sweep_shares_round_0_and_writes_results(tiny_local, tmp_path, caps
     trunc = results[ids[3]]
     assert trunc["same_configuration_as"] == ids[2] and trunc["rounds"] == results[ids[2]]["rounds"]
     assert not (directory / "cells" / ids[3] / "session").exists() and f"copied {ids[3]}" in said
-    # One pre-training: the base trained round 0; each cell links its checkpoint, repeats its events.
-    base_dir = directory / "shared" / sweep.cells[0].base.id
-    base = Session.open(base_dir / "session")
+    # One pre-training per standardisation of the demonstrations: BC and CEIL share BC's round 0,
+    # AIA has its own (its demonstrations standardised as AIA's); each cell links its base's
+    # checkpoint and repeats its events.
+    assert sweep.cells[0].base == sweep.cells[1].base != sweep.cells[2].base
+    assert sweep.cells[2].base.method == "aia" and sweep.cells[2].base.id.endswith("-aia")
     round0 = ("demo_saved", "trained", "evaluated")
-    base_events = [e for e in read_journal(base.journal.path).events if e["event"] in round0]
-    checkpoint = base.checkpoint_path(0)
-    for i in ids[:3]:
-        session = Session.open(directory / "cells" / i / "session")
-        events = read_journal(session.journal.path).events
-        assert [e for e in events if e["event"] in round0 and e.get("round", 0) == 0] == base_events
-        assert [e["event"] for e in events].count("shared_round_0") == 1
-        assert session.checkpoint_path(0).read_bytes() == checkpoint.read_bytes()
-        assert os.stat(session.checkpoint_path(0)).st_ino == os.stat(checkpoint).st_ino
-    assert (base_dir / "log.txt").read_text().count("pre-training") == 1
+    for cells in ((0, 1), (2,)):
+        base_dir = directory / "shared" / sweep.cells[cells[0]].base.id
+        base = Session.open(base_dir / "session")
+        assert base.spec.method == sweep.cells[cells[0]].base.method
+        base_events = [e for e in read_journal(base.journal.path).events if e["event"] in round0]
+        checkpoint = base.checkpoint_path(0)
+        for i in (ids[c] for c in cells):
+            session = Session.open(directory / "cells" / i / "session")
+            events = read_journal(session.journal.path).events
+            assert [e for e in events if e["event"] in round0 and e.get("round", 0) == 0] == base_events
+            assert [e["event"] for e in events].count("shared_round_0") == 1
+            assert session.checkpoint_path(0).read_bytes() == checkpoint.read_bytes()
+            assert os.stat(session.checkpoint_path(0)).st_ino == os.stat(checkpoint).st_ino
+        assert (base_dir / "log.txt").read_text().count("pre-training") == 1
+    base = Session.open(directory / "shared" / sweep.cells[0].base.id / "session")
     assert not any("pre-training" in (directory / "cells" / i / "log.txt").read_text() for i in ids[1:3])
     # Round 0 belongs to its settings: a session with other demonstrations cannot start from it.
     other = load_sweep(str(toml), Overrides(settings={"demos": 3})).cells[1]
@@ -201,7 +208,7 @@ def test_a_dry_run_estimates_from_the_jobs_finished_in_the_directory(tiny_local,
     # The same sweep on another seed: a new base and cells like the finished ones, all timed.
     assert sweep_cli(toml, directory, "--seeds", "7", "--workers", "2", "--dry-run") == 0
     out = " ".join(capsys.readouterr().out.split())
-    assert "to run: 1 shared base(s) and 3 cell(s); about 0 h 0" in out and "for the 4 job(s)" in out
+    assert "to run: 2 shared base(s) and 3 cell(s); about 0 h 0" in out and "for the 5 job(s)" in out
     assert "no finished job like them" not in out
     # Another teacher has no finished cell like it: said, not guessed.
     assert sweep_cli(toml, directory, "--teacher", "novice", "--dry-run") == 0

@@ -4,6 +4,13 @@ Terminals send key presses but no key releases, so a motion key *latches* its mo
 short dead-man time (``deadman_s``); key repeat refreshes it, and once the key stops repeating
 the motion lapses: the robot never keeps moving on a stale key. Other events (take over,
 release, good, bad, abort) are delivered once, in order, never dropped.
+
+Rates are CEILing's: a held key moves the hand ``KEY_STEP_M`` per control step along its axis
+(its keyboard's 0.9 times its environment's 0.01 m: 9 mm a step, 0.18 m/s at 20 Hz) and turns
+it ``KEY_YAW_STEP_RAD`` a step (0.9 times 0.04 rad: 0.036 rad, about 2 degrees, a step).
+The gripper key sets an open or closed command that holds until it is pressed again, as
+CEILing's open and close keys do. This module stays light (no simulator) so that the terminal
+app can take its rates from here.
 """
 
 from __future__ import annotations
@@ -11,13 +18,18 @@ from __future__ import annotations
 import queue
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from aia_engine.tasks.env import TaskEnv
 from aia_engine.teach.events import Event, Move
 
+if TYPE_CHECKING:
+    from aia_engine.tasks.env import TaskEnv
+
 DEADMAN_S = 0.25  # longer than a typical key-repeat interval (~30-50 ms after the first ~250-500 ms)
+KEY_STEP_M = 0.009  # m per control step per held axis (CEILing: key value 0.9 x 0.01 m)
+KEY_YAW_STEP_RAD = 0.036  # rad per control step (CEILing: key value 0.9 x 0.04 rad)
 
 
 class KeyboardTeacher:

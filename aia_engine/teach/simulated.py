@@ -3,17 +3,21 @@
 A person does not correct the instant a robot goes wrong. This teacher:
 
 1. **notices** an error only after the agent's proposed action has disagreed with the oracle's
-   for ``notice_steps`` consecutive steps (a step of disagreement is missed with probability
-   ``miss_probability``);
-2. **reacts** ``reaction_steps`` later by taking over (at 20 Hz, 6 steps = 300 ms);
-3. is in a **transition** for its first ``transition_steps`` in control: its command blends from
+   for ``notice_s`` (a step of disagreement is missed with probability ``miss_probability``);
+2. **reacts** ``reaction_s`` later by taking over;
+3. is in a **transition** for its first ``transition_s`` in control: its command blends from
    the motion the robot was making toward the oracle's, with Cartesian noise
    (``command_noise``, relative to the oracle's step) — these are the steps that delay
    compensation exists to drop;
-4. **releases** once it has held control ``min_hold_steps`` and the agent's proposals have
-   agreed with the oracle for ``agree_steps`` steps in a row, or after ``max_hold_steps``;
+4. **releases** once it has held control ``min_hold_s`` and the agent's proposals have agreed
+   with the oracle for ``agree_s`` in a row, or after ``max_hold_s``;
 5. marks the agent's steps **bad** from the moment it noticed the error until it takes over
    (when ``label_bad``), so its labels lag exactly as its reactions do.
+
+Times are a person's, in seconds; the teacher counts them in control steps at the simulator's
+control rate (20 Hz: 0.05 s a step, so a 0.3 s reaction is 6 steps and the paper's 10-step
+delay truncation is 0.5 s of correction). Once past its transition it commands exactly the
+oracle's step (plus its noise), so it corrects at the oracle's speed.
 
 Disagreement: the joint-space distance between the agent's and the oracle's joint deltas
 exceeds ``disagree_threshold`` times the oracle's step (plus a small floor), or the gripper
@@ -23,55 +27,101 @@ oracle it consults stays stateless.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from aia_engine.sim.world import CONTROL_HZ
 from aia_engine.tasks.env import TaskEnv
 from aia_engine.teach.events import Bad, Event, Release, TakeOver, move
 
 FLOOR = 0.01  # rad: below this a difference in joint deltas is noise, not an error
+STEP_S = 1.0 / CONTROL_HZ  # seconds per control step
+TIMES = ("notice", "reaction", "transition", "agree", "min_hold", "max_hold")
+
+
+def seconds_to_steps(seconds: float) -> int:
+    """Control steps in ``seconds`` at the control rate, to the nearest step."""
+    return round(seconds * CONTROL_HZ)
 
 
 @dataclass(frozen=True)
 class TeacherProfile:
     name: str
     description: str
-    notice_steps: int
-    reaction_steps: int
-    transition_steps: int
-    command_noise: float
-    agree_steps: int
-    min_hold_steps: int
-    max_hold_steps: int
+    notice_s: float  # disagreement lasting this long is noticed
+    reaction_s: float  # from noticing to taking over
+    transition_s: float  # blending from the robot's motion to the right one
+    command_noise: float  # Cartesian noise, relative to the oracle's step
+    agree_s: float  # the agent agrees this long: release
+    min_hold_s: float
+    max_hold_s: float
     miss_probability: float
     disagree_threshold: float = 0.5
     label_bad: bool = True
 
+    def __post_init__(self) -> None:
+        for time in TIMES:
+            seconds = getattr(self, f"{time}_s")
+            if not math.isfinite(seconds) or seconds_to_steps(seconds) < 1:
+                raise ValueError(
+                    f"teacher profile {self.name!r}: {time}_s must be at least one control step "
+                    f"({STEP_S:g} s), got {seconds!r}"
+                )
+        if self.min_hold_s > self.max_hold_s:
+            raise ValueError(f"teacher profile {self.name!r}: min_hold_s exceeds max_hold_s")
+
+    @property
+    def notice_steps(self) -> int:
+        return seconds_to_steps(self.notice_s)
+
+    @property
+    def reaction_steps(self) -> int:
+        return seconds_to_steps(self.reaction_s)
+
+    @property
+    def transition_steps(self) -> int:
+        return seconds_to_steps(self.transition_s)
+
+    @property
+    def agree_steps(self) -> int:
+        return seconds_to_steps(self.agree_s)
+
+    @property
+    def min_hold_steps(self) -> int:
+        return seconds_to_steps(self.min_hold_s)
+
+    @property
+    def max_hold_steps(self) -> int:
+        return seconds_to_steps(self.max_hold_s)
+
     def as_dict(self) -> dict:
-        return asdict(self)
+        """The settings in seconds, the control rate, and the steps the teacher counts."""
+        steps = {f"{time}_steps": getattr(self, f"{time}_steps") for time in TIMES}
+        return {**asdict(self), "control_hz": CONTROL_HZ, **steps}
 
 
 PROFILES = {
     p.name: p
     for p in (
         TeacherProfile(
-            "expert", "quick to notice (2 steps) and react (150 ms), precise, holds until the "
+            "expert", "quick to notice (0.1 s) and react (0.15 s), precise, holds until the "
             "robot is clearly back on track",
-            notice_steps=2, reaction_steps=3, transition_steps=3, command_noise=0.05,
-            agree_steps=4, min_hold_steps=8, max_hold_steps=60, miss_probability=0.0,
+            notice_s=0.1, reaction_s=0.15, transition_s=0.15, command_noise=0.05,
+            agree_s=0.2, min_hold_s=0.4, max_hold_s=3.0, miss_probability=0.0,
         ),
         TeacherProfile(
-            "typical", "notices after 3 steps, reacts in 300 ms, some slack in the first "
+            "typical", "notices after 0.15 s, reacts in 0.3 s, some slack in the first "
             "corrective steps",
-            notice_steps=3, reaction_steps=6, transition_steps=6, command_noise=0.15,
-            agree_steps=3, min_hold_steps=6, max_hold_steps=40, miss_probability=0.1,
+            notice_s=0.15, reaction_s=0.3, transition_s=0.3, command_noise=0.15,
+            agree_s=0.15, min_hold_s=0.3, max_hold_s=2.0, miss_probability=0.1,
         ),
         TeacherProfile(
-            "novice", "slow to notice (5 steps) and react (500 ms), noisy commands, lets go "
+            "novice", "slow to notice (0.25 s) and react (0.5 s), noisy commands, lets go "
             "early",
-            notice_steps=5, reaction_steps=10, transition_steps=10, command_noise=0.3,
-            agree_steps=2, min_hold_steps=4, max_hold_steps=25, miss_probability=0.3,
+            notice_s=0.25, reaction_s=0.5, transition_s=0.5, command_noise=0.3,
+            agree_s=0.1, min_hold_s=0.2, max_hold_s=1.25, miss_probability=0.3,
         ),
     )
 }

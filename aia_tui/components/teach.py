@@ -22,6 +22,7 @@ from textual.screen import Screen
 from textual.widgets import Footer, Static
 
 from aia_engine.data.labels import Feedback, Source
+from aia_engine.teach.keyboard import KEY_STEP_M, KEY_YAW_STEP_RAD
 from aia_tui.components.camera import CameraView, FrameCanvas
 from aia_tui.components.control import ControlBanner
 from aia_tui.components.counters import CountersPanel
@@ -34,8 +35,8 @@ from aia_tui.sessions import SessionReadError, control_kind, read_session
 
 POLL_HZ = 30
 PANEL_HZ = 8
-MOVE_STEP_M = 0.01  # per control step while the key repeats: half the arm's 2 cm limit
-YAW_STEP_RAD = 0.08
+MOVE_STEP_M = KEY_STEP_M  # per control step while the key repeats (CEILing's rate)
+YAW_STEP_RAD = KEY_YAW_STEP_RAD
 EXPECT_S = 0.3  # how long a sent take-over/release outranks statuses of steps before it
 SPEEDS = (1.0, 0.5, 0.25, 0.1)
 SLOW_MOTION = 2  # m toggles between real time and SPEEDS[SLOW_MOTION]

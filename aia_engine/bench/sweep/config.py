@@ -56,24 +56,28 @@ class SweepConfigError(AiaError):
 
 @dataclass(frozen=True)
 class Base:
-    """The shared start of every cell of a (task, seed, round-0 settings): demonstrations, BC
-    pre-training and its evaluation."""
+    """The shared start of every cell of a (task, seed, round-0 settings, round-0 method):
+    demonstrations, BC pre-training and its evaluation. ``method`` is the first method that
+    standardises the demonstrations as the cells do (``round0_method``): the baselines share
+    BC's round 0, AIA and its ablations that keep its standardisation share AIA's."""
 
     task: str
     seed: int
     demos: int
     pretrain_updates: int
     eval_episodes: int
+    method: str = "bc"
 
     @property
     def id(self) -> str:
         digest = _digest({k: getattr(self, k) for k in ROUND0_SETTINGS})
-        return f"{self.task}/s{self.seed}-d{self.demos}-{digest}"
+        stem = f"{self.task}/s{self.seed}-d{self.demos}-{digest}"
+        return stem if self.method == "bc" else f"{stem}-{self.method}"
 
     def spec(self, eval_workers: int) -> SessionSpec:
         return SessionSpec(
             task=self.task,
-            method="bc",
+            method=self.method,
             rounds=0,
             initial_demos=self.demos,
             seed=self.seed,
@@ -110,8 +114,13 @@ class Cell:
 
     @property
     def base(self) -> Base:
+        from aia_engine.teach.methods import round0_method
+
         s = self.setting
-        return Base(self.task, self.seed, s["demos"], s["pretrain_updates"], s["eval_episodes"])
+        return Base(
+            self.task, self.seed, s["demos"], s["pretrain_updates"], s["eval_episodes"],
+            round0_method(self.method),
+        )
 
     def spec(self, eval_workers: int) -> SessionSpec:
         s = {**PROTOCOL, **self.setting}

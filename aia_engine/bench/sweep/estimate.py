@@ -32,7 +32,10 @@ class Estimate:
 def job_keys(job: Job) -> tuple[tuple, tuple]:
     """The exact and the any-task key of what ``job`` computes."""
     if job.kind == "base":
-        what = json.dumps({k: getattr(job.target, k) for k in ROUND0_SETTINGS}, sort_keys=True)
+        what = json.dumps(
+            {**{k: getattr(job.target, k) for k in ROUND0_SETTINGS}, "method": job.target.method},
+            sort_keys=True,
+        )
         return ("base", job.target.task, what), ("base", ANY_TASK, what)
     cell = job.target
     what = cell.method + json.dumps(cell.setting, sort_keys=True)
@@ -57,7 +60,7 @@ def known_seconds(store: SweepStore) -> dict[tuple, list[float]]:
         if timed is not None:
             spec, seconds = timed
             round0 = {"demos": spec["initial_demos"], "pretrain_updates": spec["pretrain_updates"],
-                      "eval_episodes": spec["eval_episodes"]}
+                      "eval_episodes": spec["eval_episodes"], "method": spec["method"]}
             add(spec["task"], "base", json.dumps(round0, sort_keys=True), seconds)
     return known
 
