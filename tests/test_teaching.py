@@ -55,12 +55,13 @@ def test_tiny_headless_run_writes_a_valid_session(tmp_path):
     assert session.description["method"]["name"] == "aia"
     assert json.loads((path / "evals" / "round_01.json").read_text())["episodes"] == 2
     assert not (path / "lock").exists()
-    # The comparison table reads it: round 0 is the BC baseline, round 1 the method.
+    # The comparison table reads it: AIA's round 0 is its own BC (on its standardised
+    # demonstrations), not the BC-2 baseline; round 1 is the method.
     out = tmp_path / "cmp.md"
     assert main(["bench", "compare", str(path), "--out", str(out)]) == 0
     rows = json.loads(out.with_suffix(".json").read_text())["rows"]
-    assert [(r["method"], r["round"], r["seeds"]) for r in rows] == [("aia", 1, 1), ("bc-2", 0, 1)]
-    assert "BC-2 (round 0)" in out.read_text()
+    assert [(r["method"], r["round"], r["seeds"]) for r in rows] == [("aia", 0, 1), ("aia", 1, 1)]
+    assert "BC-2 (round 0)" not in out.read_text()
 
 
 class AlwaysWrong:

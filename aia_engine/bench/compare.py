@@ -2,8 +2,9 @@
 method and seed. A sweep's report (bench/sweep/report.py) does the same for a sweep's cells,
 with figures; this is for sessions run by hand.
 
-Round 0 of every session is BC on its N demonstrations, so a CEIL or AIA session also gives the
-BC-N baseline of its seed (labelled ``bc-N``). Means over seeds carry a 95% t interval; the
+Round 0 of every session is BC on its N demonstrations, standardised as the method standardises
+its data: a baseline's round 0 (CEILing's padding, as BC's) is the BC-N baseline of its seed
+(labelled ``bc-N``); any other method's round 0 is its own (labelled with the method). Means over seeds carry a 95% t interval; the
 paper's figures sit beside ours where it has them (bench/sweep/paper.py).
 """
 
@@ -31,10 +32,11 @@ def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:
         for r in summary["rounds"]:
             if r.get("success_rate") is None:
                 continue
-            label = f"bc-{s['initial_demos']}" if r["round"] == 0 else method
+            is_bc = r["round"] == 0 and _round0_is_bc(method)
+            label = f"bc-{s['initial_demos']}" if is_bc else method
             key = (task, label, r["round"])
             cells[key].setdefault(s["seed"], r["success_rate"])
-            base_method = "bc" if r["round"] == 0 else method
+            base_method = "bc" if is_bc else method
             meta[key] = (base_method, s["initial_demos"], r["round"] == s["rounds"])
     rows = []
     for (task, method, round_), by_seed in sorted(cells.items()):
@@ -45,6 +47,12 @@ def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:
                      "success_rates": values, "mean": mean, "interval95": [lo, hi],
                      "paper": paper_success(paper, task, base_method, demos, round_, final)})
     return {"sessions": [str(p) for p in sessions], "rows": rows}
+
+
+def _round0_is_bc(method: str) -> bool:
+    from aia_engine.teach.methods import methods, round0_method
+
+    return method not in methods() or round0_method(method) == "bc"
 
 
 def write_comparison(result: dict, markdown: Path, note: str = "") -> None:
