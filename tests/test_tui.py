@@ -23,6 +23,7 @@ import pytest
 from textual.widgets import Footer, TabbedContent
 
 from aia_engine.data.labels import Feedback, Source
+from aia_engine.teach.keyboard import KEY_STEP_M
 from aia_tui.app import AiaApp, run_review, run_teach
 from aia_tui.catalog import Catalog
 from aia_tui.components.camera import CameraView
@@ -296,7 +297,7 @@ async def test_take_over_move_release_is_what_the_episode_records(root, tmp_path
         await step(pilot, client)
         assert [m["type"] for m in client.sent] == ["take_over", "move", "move", "move", "release", "bad"]
         moves = [m for m in client.sent if m["type"] == "move"]
-        assert moves[0]["dpos"] == [0.01, 0.0, 0.0] and moves[1]["dpos"] == [0.0, 0.0, 0.01]
+        assert moves[0]["dpos"] == [KEY_STEP_M, 0.0, 0.0] and moves[1]["dpos"] == [0.0, 0.0, KEY_STEP_M]
         assert moves[2]["dyaw"] > 0 and all(m["gripper"] == 1.0 for m in moves)
         kinds = ["agent", "agent", "idle", "operator", "operator", "agent", "bad"]
         assert app.screen.query_one(ControlTimeline).kinds == kinds
@@ -328,7 +329,7 @@ async def test_gripper_pause_slow_motion_and_abort_keys(root, tmp_path):
         await pilot.press("p", "m", "m", "left_square_bracket", "x")
         sent = client.sent
         assert sent[1] == {"type": "move", "dpos": [0.0, 0.0, 0.0], "dyaw": 0.0, "gripper": -1.0}
-        assert sent[2]["dpos"] == [0.0, -0.01, 0.0] and sent[2]["gripper"] == -1.0  # stays closed
+        assert sent[2]["dpos"] == [0.0, -KEY_STEP_M, 0.0] and sent[2]["gripper"] == -1.0  # stays closed
         assert sent[3:] == [{"type": "pause", "on": True}, {"type": "speed", "factor": 0.25},
                             {"type": "speed", "factor": 1.0}, {"type": "speed", "factor": 0.5},
                             {"type": "abort"}]
