@@ -15,7 +15,7 @@ The first five are the paper's (Fig. 6a, AIA's); the last is what CEILing's code
 trajectory (``downsample_traj`` in its src/utils.py), the baselines' standardisation.
 
 - linear (both ways): output step i sits at source time t_i = i (T-1)/(L-1), so the first and
-  the last steps line up. Proprioception is interpolated linearly at t_i.
+  the last steps line up; each output step is taken from its nearest source step.
 - end extension: the T steps unchanged, then L-T copies of the final step in which the robot
   holds still (zero joint deltas, the final gripper command).
 - mirror extension: the trajectory is walked back and forth (0..T-1, T-2..0, 1..T-1, ...; the
@@ -36,13 +36,13 @@ What each array becomes:
   rounded up: every (observation, action) pair the policy learns from is one that was recorded,
   CEILing's convention, fixed before any result. The returned ``index`` holds that source step
   for every output step.
-- proprioception is interpolated at t_i by the linear variants (the one array that varies
-  smoothly between recorded steps); the CEILing variant takes it as recorded too.
+- proprioception too: an output step's joint angles are those of the frame it shows, never a
+  blend that no recorded step had (DESIGN.md §5: every per-step array from its nearest step).
 - ``rescale_deltas`` (the ablation ``aia-std-rescaled``, not AIA) treats joint deltas as
   displacements instead: with C(t) the commanded joint position (the running sum of deltas,
   C(k) = a_0 + ... + a_{k-1}, linear between steps), the joint delta of output step i < L-1 is
-  C(t_{i+1}) - C(t_i), about (T-1)/(L-1) times the local delta, and the last output step keeps
-  the terminal delta a_{T-1}. Then the linear, mirror, uniform and end-extension outputs sum to
+  C(t_{i+1}) - C(t_i), about (T-1)/(L-1) times the local delta, the last output step keeps
+  the terminal delta a_{T-1}, and proprioception is interpolated linearly at t_i. Then the linear, mirror, uniform and end-extension outputs sum to
   the input's total displacement (a reflected stretch moves back, so its deltas are negated);
   direct truncation still copies its deltas as recorded.
 
@@ -177,20 +177,20 @@ def _linear(arrays: dict[str, np.ndarray], length: int, resample) -> dict[str, n
 def _nearest(
     arrays: dict[str, np.ndarray], times: np.ndarray, nearest: np.ndarray
 ) -> dict[str, np.ndarray]:
-    """Sample at source ``times``: proprioception interpolated, everything else (the actions
-    included) from the ``nearest`` source step as recorded."""
-    out = {name: value[nearest] for name, value in arrays.items() if name != "proprio"}
-    proprio = arrays["proprio"]
-    out["proprio"] = _lerp(proprio.astype(np.float64), times).astype(proprio.dtype)
-    return out
+    """Sample at source ``times``: every array, proprioception and actions included, from the
+    ``nearest`` source step as recorded, so each output step is a step that was recorded."""
+    return _take(arrays, nearest)
 
 
 def _rescaled(
     arrays: dict[str, np.ndarray], times: np.ndarray, nearest: np.ndarray
 ) -> dict[str, np.ndarray]:
     """As ``_nearest``, but joint deltas become displacements between consecutive ``times``
-    (the last one must be the terminal step, steps-1, which keeps its own delta)."""
+    (the last one must be the terminal step, steps-1, which keeps its own delta), and
+    proprioception is interpolated at ``times``, as the studio standardised before."""
     out = _nearest(arrays, times, nearest)
+    proprio = arrays["proprio"]
+    out["proprio"] = _lerp(proprio.astype(np.float64), times).astype(proprio.dtype)
     actions = arrays["actions"]
     joint_deltas = actions[:, :JOINTS].astype(np.float64)
     commanded = np.concatenate([np.zeros((1, JOINTS)), np.cumsum(joint_deltas[:-1], axis=0)])
