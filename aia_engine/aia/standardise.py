@@ -37,7 +37,7 @@ What each array becomes:
   CEILing's convention, fixed before any result. The returned ``index`` holds that source step
   for every output step.
 - proprioception too: an output step's joint angles are those of the frame it shows, never a
-  blend that no recorded step had (DESIGN.md §5: every per-step array from its nearest step).
+  blend that no recorded step had (docs/teaching.md).
 - ``rescale_deltas`` (the ablation ``aia-std-rescaled``, not AIA) treats joint deltas as
   displacements instead: with C(t) the commanded joint position (the running sum of deltas,
   C(k) = a_0 + ... + a_{k-1}, linear between steps), the joint delta of output step i < L-1 is
