@@ -168,7 +168,7 @@ def test_html_is_self_contained_with_inline_svg_charts(session):
     tags.feed(text)
     tags.close()
     assert tags.open == []  # every element closed
-    assert tags.seen.count("svg") == 2 and "table" in tags.seen
+    assert tags.seen.count("svg") == 3 and "table" in tags.seen  # success, stages, loss
     assert "script" not in tags.seen and "img" not in tags.seen and "link" not in tags.seen
     assert not [value for key, value in tags.attributes if key in ("src", "href")]
     assert "http://" not in text.replace("http://www.w3.org/2000/svg", "")
@@ -362,4 +362,4 @@ def test_export_imports_neither_torch_nor_pybullet(session, tmp_path):
     )
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == "[]"
-    assert len(list(tmp_path.iterdir())) == len(FORMATS)
+    assert len(list(tmp_path.iterdir())) == len(FORMATS) + 1  # and the CSV's per-episode table

@@ -10,7 +10,11 @@ session exports the rounds it has, marked as such. Human effort per round counts
 teaching episodes only; teacher time is (correction + idle steps) / 20 Hz, the time the teacher
 held control.
 
+Every format also has the per-episode table (aia_engine.data.episode_table), and HTML the
+training loss per epoch of each round (read from the checkpoints, aia_engine.data.loss_history).
+
 CSV: one row per round that has any journaled event; an empty cell is a figure not there yet.
+The per-episode table goes beside it, in <name>.episodes.<suffix> (summary.episodes.csv).
 Columns, in order:
 
     round                     0 = pre-training on the demonstrations
@@ -49,8 +53,17 @@ import numpy as np
 from aia_engine import __version__
 from aia_engine.data.atomic import write_bytes_atomic
 from aia_engine.data.episode import EpisodeFileError, load_episode
+from aia_engine.data.episode_table import (
+    TABLE_HEADER,
+    TABLE_NOTE,
+    episode_rows,
+    render_episodes_csv,
+    rounds_of,
+)
 from aia_engine.data.journal import read_journal
 from aia_engine.data.labels import Feedback
+from aia_engine.data.loss_chart import svg_loss
+from aia_engine.data.loss_history import loss_history
 from aia_engine.data.session import JOURNAL, Session, SessionState
 from aia_engine.errors import AiaError
 from aia_engine.text import visible
@@ -178,6 +191,8 @@ def summarise_session(session_path: Path) -> dict:
         },
         "rounds": rounds,
         "total": _total(rounds),
+        "episodes": episode_rows(session, state),
+        "loss_history": loss_history(session, sorted(state.trained)),
         "warnings": warnings,
     }
 
@@ -311,7 +326,13 @@ def export_command(session: str | Path, fmt: str, out: str | Path | None = None)
     path, summary = _export(Path(session), fmt, Path(out) if out else None)
     rounds = ", ".join(str(r) for r in summary["session"]["rounds_evaluated"]) or "none"
     state = "finished" if summary["session"]["finished"] else "unfinished, exported what it has"
-    return visible(f"wrote {path} ({fmt}; rounds evaluated: {rounds}; session {state})")
+    also = f" and {episodes_csv_path(path)}" if fmt == "csv" else ""
+    return visible(f"wrote {path}{also} ({fmt}; rounds evaluated: {rounds}; session {state})")
+
+
+def episodes_csv_path(csv_path: Path) -> Path:
+    """Where the CSV export puts its per-episode table: beside the rounds' file."""
+    return csv_path.with_name(f"{csv_path.stem}.episodes{csv_path.suffix}")
 
 
 def _export(session_path: Path, fmt: str, out_path: Path | None) -> tuple[Path, dict]:
@@ -330,6 +351,10 @@ def _export(session_path: Path, fmt: str, out_path: Path | None) -> tuple[Path, 
         if out_path is None:
             out.parent.mkdir(exist_ok=True)
         write_bytes_atomic(out, RENDERERS[fmt](summary).encode())
+        if fmt == "csv":
+            write_bytes_atomic(
+                episodes_csv_path(out), render_episodes_csv(summary["episodes"]).encode()
+            )
     except OSError as exc:
         raise ExportError(
             f"cannot write {out} ({exc.strerror or exc}); choose another path with --out"
@@ -517,6 +542,12 @@ STAGE_NOTE = (
     "(the paper's Table II form)."
 )
 NOT_EVALUATED = "No round has been evaluated yet."
+LOSS_NOTE = (
+    "Weighted training loss per epoch, from each round's checkpoint; round 0 is pre-training on "
+    "the demonstrations, each later round fine-tunes the one before. Rounds without a readable "
+    "checkpoint are left out."
+)
+NO_LOSS = "No readable checkpoint records a training loss yet."
 EFFORT_NOTE = (
     "Per round, that round's teaching episodes. N_cor: correction steps (teacher commanding); "
     "N_neg: agent steps marked bad; N_pos: agent steps left good; idle: teacher in control "
@@ -576,6 +607,10 @@ def render_markdown(summary: dict) -> str:
         _md_table(EFFORT_HEADER, _effort_rows(summary)),
         _md(EFFORT_NOTE.format(hz=summary["control_hz"])),
     ]
+    parts.append("## Episodes")
+    for title, rows in rounds_of(summary["episodes"]):
+        parts += [f"### {title}", _md_table(TABLE_HEADER, rows, 2)]
+    parts.append(_md(TABLE_NOTE))
     parts += ["## Retraining and evaluation time", _md_table(TIMES_HEADER, _times_rows(summary))]
     if summary["warnings"]:
         parts += ["## Warnings", "\n".join(f"- {_md(w)}" for w in summary["warnings"])]
@@ -753,10 +788,22 @@ def render_html(summary: dict) -> str:
         _html_table(EFFORT_HEADER, _effort_rows(summary), total_last=True),
         f'<p class="note">{_h(EFFORT_NOTE.format(hz=summary["control_hz"]))}</p>',
     ]
+    body.append("<h2>Episodes</h2>")
+    for title, rows in rounds_of(summary["episodes"]):
+        body += [f"<h3>{_h(title)}</h3>", _html_table(TABLE_HEADER, rows, 2)]
+    body.append(f'<p class="note">{_h(TABLE_NOTE)}</p>')
     body += [
         "<h2>Retraining and evaluation time</h2>",
         _html_table(TIMES_HEADER, _times_rows(summary), total_last=True),
     ]
+    body.append("<h2>Training loss</h2>")
+    if summary["loss_history"]:
+        body.append(
+            f'<figure>{svg_loss(summary["loss_history"], PALETTE)}<figcaption class="note">'
+            f"{_h(LOSS_NOTE)}</figcaption></figure>"
+        )
+    else:
+        body.append(f'<p class="note">{_h(NO_LOSS)}</p>')
     if summary["warnings"]:
         body += [
             "<h2>Warnings</h2>",
