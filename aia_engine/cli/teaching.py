@@ -95,9 +95,17 @@ def cmd_resume(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    from aia_engine.data.dataset_export import DATASET_FORMATS, dataset_export_command
     from aia_engine.data.export import export_command
 
-    console.print(export_command(args.session, args.format, args.out), markup=False, highlight=False)
+    if args.destination and args.out:
+        args.parser.error("give the output once: as DEST or as --out, not both")
+    out = args.destination or args.out
+    if args.format in DATASET_FORMATS:
+        message = dataset_export_command(args.session, args.format, out, args.force)
+    else:
+        message = export_command(args.session, args.format, out)
+    console.print(message, markup=False, highlight=False)
     return 0
 
 
@@ -216,10 +224,41 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     sess.add_argument("--sessions-dir", help="where sessions live (default: $AIA_SESSIONS_DIR, a checkout's sessions/, or the user data directory)")
     sess.set_defaults(func=cmd_sessions)
 
+    from aia_engine.data.dataset_export import DATASET_FORMATS
     from aia_engine.data.export import FORMATS
 
-    exp = sub.add_parser("export", help="write a session's summary as Markdown, HTML, JSON or CSV")
+    exp = sub.add_parser(
+        "export", help="write a session's summary (Markdown, HTML, JSON, CSV) or its episodes as "
+        "training data (LeRobot, robomimic)",
+    )
     exp.add_argument("session", help="session directory")
-    exp.add_argument("--format", default="md", choices=FORMATS, help="md | html | json | csv (default md)")
-    exp.add_argument("--out", help="file, or an existing directory (default SESSION/export/summary.FORMAT)")
-    exp.set_defaults(func=cmd_export)
+    exp.add_argument("destination", nargs="?", metavar="DEST", help="where to write, as --out")
+    exp.add_argument("--format", default="md", choices=(*FORMATS, *DATASET_FORMATS),
+                     help="md | html | json | csv: the summary (default md); lerobot: a LeRobot dataset "
+                     "directory; robomimic: a robomimic HDF5 file")
+    exp.add_argument("--out", help="file, or an existing directory (default SESSION/export/summary.FORMAT, "
+                     "SESSION/export/lerobot, SESSION/export/robomimic.hdf5); for lerobot, the dataset directory")
+    exp.add_argument("--force", action="store_true",
+                     help="lerobot, robomimic: replace an existing file or an earlier export's directory")
+    exp.set_defaults(func=cmd_export, parser=exp)
+    _parse_intermixed(exp)
+
+
+def _parse_intermixed(parser: argparse.ArgumentParser) -> None:
+    """Let positionals follow options: `aia export SESSION --format lerobot DIR` reads DIR as
+    DEST. On its own argparse binds an optional positional in the first run of positionals
+    (SESSION), leaving DIR unrecognised; intermixed parsing collects them all first."""
+    plain = parser.parse_known_args
+    inside = False
+
+    def parse_known_args(args=None, namespace=None):
+        nonlocal inside
+        if inside:  # parse_known_intermixed_args parses twice through this method
+            return plain(args, namespace)
+        inside = True
+        try:
+            return parser.parse_known_intermixed_args(args, namespace)
+        finally:
+            inside = False
+
+    parser.parse_known_args = parse_known_args
