@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from aia_engine.data.episode import load_episode
+from aia_engine.data.episode_table import EPISODE_COLUMNS
 from aia_engine.data.export import (
     FORMATS,
     ExportError,
@@ -363,3 +364,122 @@ def test_export_imports_neither_torch_nor_pybullet(session, tmp_path):
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == "[]"
     assert len(list(tmp_path.iterdir())) == len(FORMATS) + 1  # and the CSV's per-episode table
+
+
+# -- the per-episode table, the loss curve, and the training-data exports of a real session --
+
+
+def test_every_format_has_the_per_episode_table_demonstrations_included(session):
+    saved = {(e["round"], e["index"]): e for e in events(session) if e["event"] == "episode_saved"}
+    demos = {e["index"]: e for e in events(session) if e["event"] == "demo_saved"}
+    rows = summarise_session(session)["episodes"]
+    assert [(r["round"], r["episode"], r["kind"]) for r in rows] == [
+        (0, 0, "demonstration"), (0, 1, "demonstration"), (1, 0, "teaching"), (1, 1, "teaching")
+    ]
+    for row in rows[:2]:
+        assert row["length"] == demos[row["episode"]]["length"] and row["success"] is True
+        assert row["control"] == "demonstration" and row["takeovers"] == row["teacher_steps"] == 0
+    for row in rows[2:]:
+        event = saved[(row["round"], row["episode"])]
+        labels = load_episode(session / event["file"], frames=False)
+        idle = int(np.sum(labels.feedback == Feedback.IDLE))
+        assert (row["takeovers"], row["correction_steps"], row["marked_good"], row["marked_bad"]) == (
+            event["interventions"], event["n_cor"], event["n_pos"], event["n_neg"])
+        assert row["idle_steps"] == idle and row["success"] == event["success"]
+        assert row["agent_steps"] == int(np.sum(labels.source == 1))
+        assert row["teacher_steps"] == int(np.sum(labels.source == 2))
+        assert row["agent_steps"] + row["teacher_steps"] == row["length"] == event["length"]
+
+    markdown = export_session(session, "md").read_text()
+    assert "## Episodes" in markdown and "### Demonstrations (round 0)" in markdown
+    assert "### Round 1" in markdown
+    first = rows[2]
+    line = (f"| 0 | {first['control']} | {first['teacher_steps']} | {first['takeovers']} | "
+            f"{first['correction_steps']} | {first['marked_good']} | {first['marked_bad']} | "
+            f"{first['idle_steps']} | {'yes' if first['success'] else 'no'} | {first['length']} |")
+    assert line in markdown
+
+    written = export_session(session, "csv")
+    beside = written.with_name("summary.episodes.csv")
+    with beside.open(newline="") as f:
+        reader = csv.DictReader(f)
+        table = list(reader)
+    assert reader.fieldnames == list(EPISODE_COLUMNS)
+    assert [(t["round"], t["kind"], t["file"]) for t in table] == [
+        ("0", "demonstration", "episodes/demo_00000.npz"), ("0", "demonstration", "episodes/demo_00001.npz"),
+        ("1", "teaching", "episodes/r01_e00000.npz"), ("1", "teaching", "episodes/r01_e00001.npz")]
+    assert [int(t["takeovers"]) for t in table] == [r["takeovers"] for r in rows]
+    assert "Round 1" in export_session(session, "html").read_text()
+
+
+def test_html_draws_each_rounds_training_loss_from_its_checkpoint(session):
+    history = summarise_session(session)["loss_history"]
+    assert [h["round"] for h in history] == [0, 1]
+    assert len(history[1]["train_loss"]) == 1  # --finetune-epochs 1
+    trained = {e["round"]: e for e in events(session) if e["event"] == "trained"}
+    for h in history:  # the journal keeps the last epoch's loss; the checkpoint every epoch's
+        assert h["train_loss"][-1] == trained[h["round"]]["train_loss"]
+    page = export_session(session, "html").read_text()
+    chart = re.search(r'<svg[^>]*aria-label="Training loss per epoch.*?</svg>', page, re.DOTALL).group()
+    ElementTree.fromstring(chart)
+    assert chart.count("<polyline") + chart.count("<circle") == 2  # one line per round
+    assert f"round 1: 1 epochs, last loss {history[1]['train_loss'][-1]:.4f}" in chart
+
+
+def test_a_session_copied_without_checkpoints_exports_without_the_loss_curve(session, tmp_path):
+    copied = copy_session(session, tmp_path / "no-weights")
+    summary = summarise_session(copied)
+    assert summary["loss_history"] == [] and summary["warnings"] == []
+    assert "No readable checkpoint records a training loss yet." in export_session(copied, "html").read_text()
+
+
+def test_loss_history_reads_the_header_alone_and_skips_what_it_cannot_read(tmp_path):
+    from aia_engine.data.loss_history import loss_history
+    from aia_engine.data.session import Session, SessionSpec
+
+    session = Session(tmp_path, SessionSpec(task="push_button", method="aia"), {})
+    (tmp_path / "checkpoints").mkdir()
+    report = {"report": {"train_loss": [1.0, float("nan"), 0.25], "val_loss": []}}
+    header = json.dumps({"__metadata__": {"aia_checkpoint": json.dumps({"info": report})}}).encode()
+    session.checkpoint_path(0).write_bytes(len(header).to_bytes(8, "little") + header + b"\0" * 16)
+    session.checkpoint_path(1).write_bytes(b"\xff" * 8)  # an absurd header length
+    session.checkpoint_path(2).write_bytes(b"short")
+    assert loss_history(session, [0, 1, 2, 3]) == [
+        {"round": 0, "train_loss": [1.0, None, 0.25], "val_loss": []}
+    ]
+
+
+def test_loss_chart_axes():
+    from aia_engine.data.loss_chart import _linear_ticks, _log_ticks, _runs, svg_loss
+
+    assert _linear_ticks(1.85) == [0.0, 0.5, 1.0, 1.5, 2.0]
+    assert _linear_ticks(0.03) == [0.0, 0.01, 0.02, 0.03, 0.04]
+    assert _log_ticks([0.04, 1.3]) == [0.01, 0.1, 1.0, 10.0]
+    assert _runs([1.0, None, 0.5, 0.4]) == [[(0, 1.0)], [(2, 0.5), (3, 0.4)]]
+    svg = svg_loss([{"round": 0, "train_loss": [1.0, 0.05]}, {"round": 1, "train_loss": [0.04]}],
+                   ("#000",))
+    ElementTree.fromstring(svg)
+    assert "log loss axis" in svg and svg.count("<polyline") == 1 and svg.count("<circle") == 1
+
+
+def test_the_real_session_exports_as_training_data_through_the_command(session, tmp_path, capsys):
+    h5py = pytest.importorskip("h5py", reason="the robomimic export's test needs h5py (.[test])")
+    pq = pytest.importorskip("pyarrow.parquet", reason="the LeRobot export's test needs pyarrow (.[test])")
+    from aia_engine.cli import main
+
+    files = [e["file"] for e in events(session) if e["event"] in ("demo_saved", "episode_saved")]
+    assert main(["export", str(session), "--format", "robomimic", str(tmp_path / "s.hdf5")]) == 0
+    assert main(["export", str(session), "--format", "lerobot", str(tmp_path / "lerobot")]) == 0
+    out = capsys.readouterr().out
+    assert f"wrote {tmp_path / 's.hdf5'} (robomimic: {len(files)} demos" in out
+    assert f"wrote {tmp_path / 'lerobot'} (LeRobot dataset v3.0: {len(files)} episodes" in out
+    last = load_episode(session / files[-1])
+    with h5py.File(tmp_path / "s.hdf5", "r") as f:
+        demo = f[f"data/demo_{len(files) - 1}"]
+        assert np.array_equal(demo["obs/robot0_eye_in_hand_image"][()], last.frames)
+        assert np.array_equal(demo["actions"][()], last.actions)
+        assert "agentview_image" not in demo["obs"]  # `aia run` records no scene camera
+    data = pq.read_table(tmp_path / "lerobot" / "data" / "chunk-000" / "file-000.parquet")
+    actions = np.array(data.column("action").to_pylist(), np.float32)
+    assert np.array_equal(actions[-last.length:], last.actions)
+    assert data.num_rows == sum(load_episode(session / f, frames=False).length for f in files)
