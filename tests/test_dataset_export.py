@@ -291,3 +291,15 @@ def test_dest_may_follow_the_options_but_not_come_twice(session, tmp_path, capsy
     with pytest.raises(SystemExit) as exit_:
         main(["export", str(session), str(tmp_path / "c.hdf5"), "--out", str(tmp_path / "d.hdf5")])
     assert exit_.value.code == 2 and "not both" in capsys.readouterr().err
+
+
+def test_an_unfinished_session_exports_its_journaled_episodes_only(session, tmp_path):
+    h5py = pytest.importorskip("h5py", reason="the robomimic export needs h5py (.[test])")
+    journal = session / "journal.jsonl"
+    lines = journal.read_text().splitlines(keepends=True)
+    journal.write_text("".join(lines[:-1]))  # round 2's episode is on disk, but not journaled
+    assert (session / FILES[-1]).is_file()
+    dataset_export_command(session, "robomimic", tmp_path / "x.hdf5")
+    with h5py.File(tmp_path / "x.hdf5", "r") as f:
+        assert [f[f"data/{d}"].attrs["file"] for d in sorted(f["data"])] == FILES[:3]
+        assert "round_2" not in f["mask"]

@@ -28,6 +28,7 @@ import importlib
 import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from aia_engine.data.dataset_export import (
@@ -89,9 +90,7 @@ def features(scene: tuple[int, int, int] | None) -> dict:
     return table
 
 
-def step_columns(
-    episode: Episode, episode_index: int, first_index: int, scene: tuple[int, int, int] | None
-) -> dict[str, np.ndarray]:
+def step_columns(episode: Episode, episode_index: int, first_index: int) -> dict[str, np.ndarray]:
     """Every non-image column of one episode, as arrays of the features' dtypes."""
     t = episode.length
     rewards, dones = rewards_and_dones(episode)
@@ -113,8 +112,6 @@ def step_columns(
 
 def png(frame: np.ndarray) -> bytes:
     """An RGB frame as PNG bytes (OpenCV writes BGR)."""
-    import cv2
-
     ok, encoded = cv2.imencode(".png", np.ascontiguousarray(frame[:, :, ::-1]))
     if not ok:
         raise ValueError("PNG encoding failed")
@@ -178,8 +175,8 @@ class DataFiles:
     """The data/ parquet files: episodes appended, one row group each, a new file past the
     size limit."""
 
-    def __init__(self, root: Path, pa, pq, schema) -> None:
-        self.root, self.pa, self.pq, self.schema = root, pa, pq, schema
+    def __init__(self, root: Path, pq, schema) -> None:
+        self.root, self.pq, self.schema = root, pq, schema
         self.chunk = self.file = 0
         self.writer = None
         self.bytes = 0
@@ -219,14 +216,14 @@ def export_lerobot(session_path: Path, out: Path | None, force: bool) -> str:
     rows, histograms, numeric = [], {WRIST: 0, SCENE: 0}, {}
     frames = 0
     with atomic_dir(target) as root:
-        files = DataFiles(root, pa, pq, schema)
+        files = DataFiles(root, pq, schema)
         try:
             for episode_index, item in enumerate(episodes):
                 episode = load_session_episode(session, item)
                 images = {WRIST: episode.frames}
                 if scene is not None:
                     images[SCENE] = scene_or_black(episode, scene)
-                columns = step_columns(episode, episode_index, frames, scene)
+                columns = step_columns(episode, episode_index, frames)
                 encoded = {key: [png(f) for f in images[key]] for key in images}
                 table = _episode_table(pa, schema, table_features, columns, encoded)
                 size = sum(len(b) for values in encoded.values() for b in values)
