@@ -303,3 +303,26 @@ def test_an_unfinished_session_exports_its_journaled_episodes_only(session, tmp_
     with h5py.File(tmp_path / "x.hdf5", "r") as f:
         assert [f[f"data/{d}"].attrs["file"] for d in sorted(f["data"])] == FILES[:3]
         assert "round_2" not in f["mask"]
+
+
+def test_lerobot_dataset_loads_the_export(session, tmp_path):
+    """LeRobot's own reader. lerobot is no extra of the studio (on Python 3.11 every release
+    needs torch < 2.11, the studio pins 2.13.0); on Python 3.12 lerobot[dataset] >= 0.5 agrees
+    with the pin, and this test runs where it is installed."""
+    datasets = pytest.importorskip(
+        "lerobot.datasets", reason="lerobot is not installed (it needs Python >= 3.12 with torch 2.13)"
+    )
+    import torch
+
+    dataset_export_command(session, "lerobot", tmp_path / "lerobot")
+    loaded = datasets.LeRobotDataset("aia/check", root=tmp_path / "lerobot")
+    assert (loaded.num_episodes, loaded.num_frames, loaded.fps) == (4, 24, 20)
+    for n, file in enumerate(FILES):
+        episode = load_episode(session / file)
+        for t in (0, 3, 5):
+            item = loaded[6 * n + t]
+            wrist = (item["observation.images.wrist"] * 255).round().to(torch.uint8).permute(1, 2, 0)
+            assert np.array_equal(wrist.numpy(), episode.frames[t])
+            assert np.array_equal(item["action"].numpy(), episode.actions[t])
+            assert float(item["complementary_info.is_intervention"]) == float(episode.source[t] == T)
+            assert item["task"] == "push button"
