@@ -454,7 +454,9 @@ def test_loss_chart_axes():
 
     assert _linear_ticks(1.85) == [0.0, 0.5, 1.0, 1.5, 2.0]
     assert _linear_ticks(0.03) == [0.0, 0.01, 0.02, 0.03, 0.04]
-    assert _log_ticks([0.04, 1.3]) == [0.01, 0.1, 1.0, 10.0]
+    assert _log_ticks([0.04, 1.3]) == [0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0]
+    assert _log_ticks([0.1, 1.0]) == [0.1, 0.2, 0.5, 1.0]
+    assert _log_ticks([3e-4, 0.2]) == [0.0002, 0.001, 0.01, 0.1, 0.2]  # wide: powers of ten
     assert _runs([1.0, None, 0.5, 0.4]) == [[(0, 1.0)], [(2, 0.5), (3, 0.4)]]
     svg = svg_loss([{"round": 0, "train_loss": [1.0, 0.05]}, {"round": 1, "train_loss": [0.04]}],
                    ("#000",))

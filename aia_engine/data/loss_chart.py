@@ -98,6 +98,18 @@ def _linear_ticks(top: float) -> list[float]:
 
 
 def _log_ticks(losses: list[float]) -> list[float]:
-    """Powers of ten around the losses."""
-    low, high = math.floor(math.log10(min(losses))), math.ceil(math.log10(max(losses)))
-    return [10.0**k for k in range(low, max(high, low + 1) + 1)]
+    """The 1-2-5 values from the largest at or below the lowest loss to the smallest at or above
+    the highest (only the powers of ten between the ends when that makes too many)."""
+    low, high = min(losses), max(losses)
+    values = [
+        m * 10.0**k
+        for k in range(math.floor(math.log10(low)) - 1, math.ceil(math.log10(high)) + 1)
+        for m in (1, 2, 5)
+    ]
+    start = max(v for v in values if v <= low * (1 + 1e-9))
+    end = min(v for v in values if v >= high * (1 - 1e-9))
+    ticks = [float(f"{v:.12g}") for v in values if start <= v <= end]
+    if len(ticks) > 7:  # more than about two decades: label the powers of ten and the ends
+        ends = (ticks[0], ticks[-1])
+        ticks = [v for v in ticks if v in ends or round(math.log10(v), 9).is_integer()]
+    return ticks
