@@ -309,13 +309,14 @@ def test_lerobot_dataset_loads_the_export(session, tmp_path):
     """LeRobot's own reader. lerobot is no extra of the studio (on Python 3.11 every release
     needs torch < 2.11, the studio pins 2.13.0); on Python 3.12 lerobot[dataset] >= 0.5 agrees
     with the pin, and this test runs where it is installed."""
-    datasets = pytest.importorskip(
-        "lerobot.datasets", reason="lerobot is not installed (it needs Python >= 3.12 with torch 2.13)"
+    reader = pytest.importorskip(
+        "lerobot.datasets.lerobot_dataset",
+        reason="lerobot is not installed (with torch 2.13 it needs Python >= 3.12)",
     )
     import torch
 
     dataset_export_command(session, "lerobot", tmp_path / "lerobot")
-    loaded = datasets.LeRobotDataset("aia/check", root=tmp_path / "lerobot")
+    loaded = reader.LeRobotDataset("aia/check", root=tmp_path / "lerobot")
     assert (loaded.num_episodes, loaded.num_frames, loaded.fps) == (4, 24, 20)
     for n, file in enumerate(FILES):
         episode = load_episode(session / file)
