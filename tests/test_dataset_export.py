@@ -306,9 +306,9 @@ def test_an_unfinished_session_exports_its_journaled_episodes_only(session, tmp_
 
 
 def test_lerobot_dataset_loads_the_export(session, tmp_path):
-    """LeRobot's own reader. lerobot is no extra of the studio (on Python 3.11 every release
-    needs torch < 2.11, the studio pins 2.13.0); on Python 3.12 lerobot[dataset] >= 0.5 agrees
-    with the pin, and this test runs where it is installed."""
+    """LeRobot's own reader. lerobot is no extra of the studio: on Python 3.11 every release
+    needs torch < 2.11 and the studio pins 2.13.0; lerobot[dataset] 0.7.1 accepts that torch on
+    Python 3.12. The test runs wherever lerobot is installed."""
     reader = pytest.importorskip(
         "lerobot.datasets.lerobot_dataset",
         reason="lerobot is not installed (with torch 2.13 it needs Python >= 3.12)",
