@@ -26,13 +26,16 @@ Messages out (fields besides ``type``):
     train_progress round, epoch, epochs, loss, val_loss
     eval_progress  round, done, total
     round_done     round, record (aia_engine.teach.report.round_record)
-    log            level (info/warning), text
+    log            level (info/warning/error), text; a warning answers a command the engine
+                   cannot use, an error a malformed one (see aia_engine.protocol)
     error          message (the session failed; the engine exits with status 1)
     finished       session, complete (false when stopped early), reason
 
 Commands in: take_over, release, move (dpos [x, y, z], dyaw, gripper, seq), good, bad, abort,
 pause (on), speed (factor, 0.05 to 1), quit. A command the engine cannot use gets a warning
-``log``; the session goes on.
+``log``, a malformed frame an error ``log`` that names the problem; either way the session goes
+on and the next frame is read. Bytes that cannot be frames at all get an error ``log`` and stop
+the session, as a lost connection does: at the next safe point, everything saved kept.
 
 Exit status: 0 finished or stopped (quit, the app went away), 1 the session failed (the app got
 an ``error``), 2 bad usage.
@@ -41,7 +44,6 @@ an ``error``), 2 bad usage.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import socket
 import stat
@@ -55,13 +57,24 @@ from pathlib import Path
 from aia_engine.data.atomic import DiskFullError
 from aia_engine.data.session import SessionSpec
 from aia_engine.errors import AiaError
-from aia_engine.protocol import PROTOCOL_VERSION, Frame, MessageReader, MessageWriter, ProtocolError
+from aia_engine.protocol import (
+    MAX_COMMAND,
+    PROTOCOL_VERSION,
+    Frame,
+    MessageReader,
+    MessageWriter,
+    ProtocolError,
+    StreamError,
+    decode_command,
+    is_finite_number,
+)
 from aia_engine.teach.events import Abort, Bad, Good, Move, Release, TakeOver
 
 KEYBOARD = "keyboard"  # the keyboard teacher's name (teach/keyboard.py; imported late, it is heavy)
 
 SPEED_RANGE = (0.05, 1.0)  # slow motion only: 1.0 is real time
 ACCEPT_TIMEOUT_S = 60.0
+REPLY_BACKLOG = 1000  # messages waiting to go out before the command reader holds back
 
 
 class EngineSetupError(AiaError):
@@ -362,43 +375,70 @@ class Engine:
     # -- commands (reader thread) ----------------------------------------------------------
 
     def _read_commands(self) -> None:
-        reader = MessageReader(self.conn)
-        while True:
-            try:
-                message = reader.read()
-            except (EOFError, OSError):
-                self.stop("the app disconnected")
-                return
-            except ProtocolError as exc:
-                self.stop(f"the app sent a bad message ({exc})")
-                return
-            if isinstance(message, dict):
+        """Read and carry out commands until the connection ends, then stop the session.
+
+        No frame ends this loop: each malformed one gets an error reply. Whatever ends it (the
+        app gone, bytes that are not frames, a fault in the reader itself), the session stops
+        at its next safe point instead of running on with nobody able to steer or stop it.
+        """
+        reader = MessageReader(self.conn, max_length=MAX_COMMAND)
+        reason = "the command reader stopped"
+        try:
+            while True:
+                self.writer.wait_for_room(REPLY_BACKLOG)
                 try:
-                    self.handle(message)
-                except CommandError as exc:
-                    self.writer.send({"type": "log", "level": "warning", "text": str(exc)})
+                    payload = reader.read_payload()
+                except StreamError as exc:
+                    self._reply("error", f"{exc}; the session stops")
+                    reason = "the app sent bytes that are not frames of the protocol"
+                    return
+                except ProtocolError as exc:  # a frame refused whole: the next one is read as usual
+                    self._reply("error", f"refused a frame: {exc}")
+                    continue
+                self._carry_out(payload)
+        except (EOFError, OSError):
+            reason = "the app disconnected"
+        except Exception as exc:
+            traceback.print_exc()
+            reason = f"the command reader failed ({type(exc).__name__}: {exc})"
+        finally:
+            self.stop(reason)
+
+    def _carry_out(self, payload: bytes) -> None:
+        """One command frame: done, or refused with a reply that says why."""
+        try:
+            self.handle(decode_command(payload))
+        except ProtocolError as exc:
+            self._reply("error", f"refused a command: {exc}")
+        except CommandError as exc:
+            self._reply("warning", str(exc))
+        except Exception as exc:  # a fault in one command must not end the reading
+            traceback.print_exc()
+            self._reply("error", f"a command failed: {type(exc).__name__}: {exc}")
+
+    def _reply(self, level: str, text: str) -> None:
+        self.writer.send({"type": "log", "level": level, "text": text})
 
     def handle(self, message: dict) -> None:
+        """Carry out a command that ``decode_command`` accepted."""
         kind = message["type"]
         if kind == "quit":
             self.stop("the app asked to quit")
         elif kind == "pause":
             with self.cond:
-                self.paused = bool(message.get("on", True))
+                self.paused = message.get("on", True)
                 self.cond.notify_all()
             self._send_status()
         elif kind == "speed":
-            speed = _check_speed(message.get("factor"))
+            speed = _check_speed(message["factor"])
             with self.cond:
                 self.speed = speed
                 self.cond.notify_all()
             self._send_status()
-        elif kind == "move" or kind in SIMPLE_COMMANDS:
+        else:
             if self.operator is None:
                 raise CommandError(f"{kind} ignored: this session's teacher is scripted")
             self.operator.push_command(message)
-        else:
-            raise CommandError(f"unknown command {kind!r}")
 
     def stop(self, reason: str) -> None:
         with self.cond:
@@ -413,7 +453,7 @@ class CommandError(ValueError):
 
 def _check_speed(value) -> float:
     lo, hi = SPEED_RANGE
-    if not _finite(value) or not lo <= value <= hi:
+    if not is_finite_number(value) or not lo <= value <= hi:
         raise CommandError(f"speed must be a number from {lo} to {hi}, got {value!r}")
     return float(value)
 
@@ -476,18 +516,9 @@ class KeyboardOperator:
 
 
 def _numbered_move(message: dict) -> NumberedMove:
-    dpos, dyaw, gripper = message.get("dpos"), message.get("dyaw", 0.0), message.get("gripper", 1.0)
-    seq = message.get("seq", 0)
-    values = [*dpos, dyaw, gripper] if isinstance(dpos, list) and len(dpos) == 3 else None
-    if values is None or not all(_finite(v) for v in values):
-        raise CommandError("move needs dpos [x, y, z], dyaw and gripper as finite numbers")
-    if not isinstance(seq, int) or isinstance(seq, bool):
-        raise CommandError(f"a move's seq must be a whole number, got {seq!r}")
-    return NumberedMove(tuple(float(v) for v in dpos), float(dyaw), float(gripper), seq)
-
-
-def _finite(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    """A move command whose fields ``decode_command`` checked."""
+    dpos, dyaw, gripper = message["dpos"], message.get("dyaw", 0.0), message.get("gripper", 1.0)
+    return NumberedMove(tuple(float(v) for v in dpos), float(dyaw), float(gripper), message.get("seq", 0))
 
 
 class EpisodeView:
