@@ -156,7 +156,8 @@ def check_command(message) -> None:
     if not isinstance(kind, str):
         raise ProtocolError(f"a command's 'type' must be a string, not {_json_kind(kind)}")
     if kind not in COMMAND_FIELDS:
-        raise ProtocolError(f"unknown command {_brief(kind)}; the commands are {', '.join(sorted(COMMAND_FIELDS))}")
+        commands = ", ".join(sorted(COMMAND_FIELDS))
+        raise ProtocolError(f"unknown command {_brief(kind)}; the commands are {commands}")
     fields = COMMAND_FIELDS[kind]
     unknown = [name for name in message if name != "type" and name not in fields]
     if unknown:
@@ -176,7 +177,8 @@ def decode_json(body: bytes):
     try:
         text = body.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ProtocolError(f"a JSON message is UTF-8; this is not UTF-8 ({exc.reason} at byte {exc.start})") from None
+        raise ProtocolError(f"a JSON message is UTF-8; this is not UTF-8 "
+                            f"({exc.reason} at byte {exc.start})") from None
     depth = json_depth(text)
     if depth > MAX_DEPTH:
         raise ProtocolError(f"JSON nested {depth} deep; a message is nested at most {MAX_DEPTH} deep")
@@ -217,7 +219,8 @@ def json_depth(text: str) -> int:
 def _bounded_int(literal: str) -> int:
     digits = len(literal.lstrip("-"))
     if digits > MAX_INT_DIGITS:
-        raise ProtocolError(f"an integer of {digits} digits; a message's integers have at most {MAX_INT_DIGITS}")
+        raise ProtocolError(f"an integer of {digits} digits; "
+                            f"a message's integers have at most {MAX_INT_DIGITS}")
     return int(literal)
 
 
@@ -265,11 +268,13 @@ class MessageReader:
         """The next frame's payload (its kind byte first)."""
         (n,) = struct.unpack(">I", self._exactly(4))
         if n > MAX_MESSAGE:
-            raise StreamError(f"a frame length of {n} bytes, over the {MAX_MESSAGE} any frame may have: "
-                              "these bytes cannot be read as frames (each starts with its 4-byte length)")
+            raise StreamError(f"a frame length of {n} bytes, over the {MAX_MESSAGE} any frame may "
+                              "have: these bytes cannot be read as frames (each starts with its "
+                              "4-byte length)")
         if n > self.max_length:
             self._skip(n)
-            raise ProtocolError(f"a frame of {n} bytes, skipped; a frame here holds at most {self.max_length} bytes")
+            raise ProtocolError(f"a frame of {n} bytes, skipped; "
+                                f"a frame here holds at most {self.max_length} bytes")
         if n == 0:
             raise ProtocolError("an empty frame; a frame holds a kind byte, then its payload")
         return self._exactly(n)

@@ -518,7 +518,8 @@ class KeyboardOperator:
 def _numbered_move(message: dict) -> NumberedMove:
     """A move command whose fields ``decode_command`` checked."""
     dpos, dyaw, gripper = message["dpos"], message.get("dyaw", 0.0), message.get("gripper", 1.0)
-    return NumberedMove(tuple(float(v) for v in dpos), float(dyaw), float(gripper), message.get("seq", 0))
+    seq = message.get("seq", 0)
+    return NumberedMove(tuple(float(v) for v in dpos), float(dyaw), float(gripper), seq)
 
 
 class EpisodeView:

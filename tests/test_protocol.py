@@ -2,17 +2,25 @@
 
 import socket
 import struct
+import threading
 
 import pytest
 
 from aia_engine.protocol import (
+    COMMAND_FIELDS,
+    MAX_DEPTH,
+    MAX_INT_DIGITS,
     Frame,
     MessageReader,
     MessageWriter,
     ProtocolError,
+    StreamError,
+    decode_command,
+    decode_json,
     decode_payload,
     encode_frame,
     encode_message,
+    json_depth,
 )
 
 
@@ -60,5 +68,119 @@ def test_ordered_messages_all_arrive_and_frames_are_latest_wins():
 def test_reader_rejects_an_absurd_length():
     a, b = socket.socketpair()
     a.sendall(struct.pack(">I", 1 << 31))
-    with pytest.raises(ProtocolError):
+    with pytest.raises(StreamError, match="cannot be read as frames"):
         MessageReader(b).read()
+
+
+def frame(payload: bytes) -> bytes:
+    return struct.pack(">I", len(payload)) + payload
+
+
+def test_a_frame_over_the_readers_limit_or_empty_is_refused_whole_and_the_next_one_is_read():
+    a, b = socket.socketpair()
+    quit_ = encode_message({"type": "quit"})
+    sender = threading.Thread(target=a.sendall, args=(frame(b"J" + b" " * 200) + frame(b"") + quit_,))
+    sender.start()
+    reader = MessageReader(b, max_length=100)
+    with pytest.raises(ProtocolError, match="^a frame of 201 bytes, skipped; a frame here holds at most 100 bytes$"):
+        reader.read()
+    with pytest.raises(ProtocolError, match="^an empty frame"):
+        reader.read()
+    assert reader.read() == {"type": "quit"}
+    sender.join()
+
+
+@pytest.mark.parametrize("text, depth", [
+    ("", 0), ("1", 0), ("[]", 1), ("{}", 1), ('[{"a": [1]}, []]', 3), ('"[[{"', 0),
+    (r'"\"[" ', 0), (r'["\\", [1]]', 2), (r'{"a\"]": {"b": "}}"}}', 2), ("[" * 40, 40),
+])
+def test_json_depth_counts_brackets_outside_strings(text, depth):
+    assert json_depth(text) == depth
+
+
+def test_decode_json_bounds_nesting_and_integers_and_takes_only_utf8():
+    assert decode_json(b"[" * MAX_DEPTH + b"]" * MAX_DEPTH) is not None
+    with pytest.raises(ProtocolError, match=f"^JSON nested {MAX_DEPTH + 1} deep; a message is nested at most {MAX_DEPTH} deep$"):
+        decode_json(b"[" * (MAX_DEPTH + 1) + b"]" * (MAX_DEPTH + 1))
+    with pytest.raises(ProtocolError, match="^JSON nested 100000 deep"):  # no RecursionError
+        decode_json(b"[" * 100_000)
+    assert decode_json(b"-" + b"9" * MAX_INT_DIGITS) == -int("9" * MAX_INT_DIGITS)
+    with pytest.raises(ProtocolError, match=f"^an integer of 5000 digits; a message's integers have at most {MAX_INT_DIGITS}$"):
+        decode_json(b"1" * 5000)  # not Python's ValueError about int_max_str_digits
+    assert decode_json("[1.5e3, \"é\"]".encode()) == [1500.0, "é"]
+    with pytest.raises(ProtocolError, match="^a JSON message is UTF-8; this is not UTF-8 \\(invalid start byte at byte 1\\)$"):
+        decode_json(b'"\xff"')
+    with pytest.raises(ProtocolError, match="^a JSON message is UTF-8; this is not UTF-8"):
+        decode_json("{}".encode("utf-16"))  # json.loads would guess the encoding of bytes
+    with pytest.raises(ProtocolError, match="^not JSON"):
+        decode_json(b"")
+
+
+@pytest.mark.parametrize("payload, problem", [
+    (b'J{"type": ["quit"]}', "a command's 'type' must be a string, not a list"),
+    (b'J{"type": {"quit": 1}}', "a command's 'type' must be a string, not an object"),
+    (b'J{"type": null}', "a command's 'type' must be a string, not null"),
+    (b'J{"on": true}', "a command needs a 'type'"),
+    (b"J[1]", "a command is a JSON object, not a list"),
+    (b"Jtrue", "a command is a JSON object, not true"),
+    (b'J{"type": "quit", "now": 1}', "quit has no field 'now'; it takes none besides 'type'"),
+    (b'J{"type": "pause", "on": 1}', "pause's 'on' must be true or false, not 1"),
+    (b'J{"type": "speed"}', "speed needs 'factor', a finite number"),
+    (b'J{"type": "speed", "factor": true}', "speed's 'factor' must be a finite number, not True"),
+    (b'J{"type": "speed", "factor": Infinity}', "speed's 'factor' must be a finite number, not inf"),
+    (b'J{"type": "move", "dpos": [0, 0, "1"]}', "move's 'dpos' must be a list of 3 finite numbers, not [0, 0, '1']"),
+    (b'J{"type": "move", "dpos": [0, 0, 0], "seq": 1.5}', "move's 'seq' must be a whole number, not 1.5"),
+    (b"F\x00\x00\x00\x02{}", "a command is a JSON frame (kind 'J'), not kind 'F'"),
+    (b"\xff", "a command is a JSON frame (kind 'J'), not kind '\xff'"),
+])
+def test_decode_command_names_what_makes_a_frame_no_command(payload, problem):
+    with pytest.raises(ProtocolError) as refused:
+        decode_command(payload)
+    assert str(refused.value) == problem
+
+
+def test_a_refusal_quotes_a_long_value_cut_short():
+    with pytest.raises(ProtocolError) as refused:
+        decode_command(b'J{"type": "' + b"q" * 10_000 + b'"}')
+    assert str(refused.value).startswith("unknown command 'qqq") and len(str(refused.value)) < 200
+
+
+def test_every_command_the_app_sends_is_accepted():
+    commands = [{"type": kind} for kind in ("take_over", "release", "good", "bad", "abort", "quit")]
+    commands += [{"type": "move", "dpos": [0.0, 0.01, 0.0], "dyaw": 0.0, "gripper": -1.0, "seq": 7},
+                 {"type": "move", "dpos": [0, 0, 1]}, {"type": "pause", "on": False}, {"type": "pause"},
+                 {"type": "speed", "factor": 0.5}]
+    assert {c["type"] for c in commands} == set(COMMAND_FIELDS)
+    for command in commands:
+        assert decode_command(encode_message(command)[4:]) == command
+
+
+def test_a_reader_waiting_for_room_keeps_the_writers_backlog_bounded():
+    a, b = socket.socketpair()
+    writer = MessageWriter(a)
+    backlog = []
+
+    def produce():
+        for i in range(200):
+            writer.wait_for_room(4)
+            with writer._cond:
+                backlog.append(len(writer._ordered))
+            writer.send({"type": "log", "i": i})
+
+    producer = threading.Thread(target=produce)
+    producer.start()
+    reader = MessageReader(b)
+    assert [reader.read()["i"] for _ in range(200)] == list(range(200))
+    producer.join()
+    assert max(backlog) < 4
+    writer.close()
+
+
+def test_waiting_for_room_ends_when_the_peer_is_gone():
+    a, b = socket.socketpair()
+    b.close()
+    writer = MessageWriter(a)
+    for i in range(10):
+        writer.send({"type": "log", "i": i})
+    writer.wait_for_room(1)  # the writer failed: nothing will ever make room
+    assert isinstance(writer.error, OSError)
