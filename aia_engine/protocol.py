@@ -287,11 +287,14 @@ class MessageWriter:
     """Sends messages from one thread: ordered messages first, then the newest frame per camera.
 
     ``send`` never drops a message; ``send_frame`` replaces any frame of the same camera that
-    has not gone out yet (latest wins).
+    has not gone out yet (latest wins). ``on_error`` is called (in the writer's thread) with the
+    socket error that ended the sending: nobody hears this side any more.
     """
 
-    def __init__(self, sock: socket.socket) -> None:
+    def __init__(self, sock: socket.socket,
+                 on_error: Callable[[OSError], None] | None = None) -> None:
         self.sock = sock
+        self.on_error = on_error
         self._ordered: list[bytes] = []
         self._frames: dict[str, bytes] = {}
         self._cond = threading.Condition()
@@ -344,3 +347,5 @@ class MessageWriter:
             with self._cond:
                 self.error = exc
                 self._cond.notify_all()
+            if self.on_error is not None:
+                self.on_error(exc)

@@ -187,7 +187,7 @@ class Engine:
 
     def __init__(self, conn: socket.socket, pace: bool, speed: float, scene_camera: bool) -> None:
         self.conn = conn
-        self.writer = MessageWriter(conn)
+        self.writer = MessageWriter(conn, on_error=lambda exc: self.stop("the app disconnected"))
         self.pace = pace
         self.scene_camera = scene_camera
         self.speed = _check_speed(speed)

@@ -176,11 +176,13 @@ def test_a_reader_waiting_for_room_keeps_the_writers_backlog_bounded():
     writer.close()
 
 
-def test_waiting_for_room_ends_when_the_peer_is_gone():
+def test_a_writer_whose_peer_is_gone_says_so_and_waiting_for_room_ends():
     a, b = socket.socketpair()
     b.close()
-    writer = MessageWriter(a)
+    errors = []
+    writer = MessageWriter(a, on_error=errors.append)
     for i in range(10):
         writer.send({"type": "log", "i": i})
     writer.wait_for_room(1)  # the writer failed: nothing will ever make room
-    assert isinstance(writer.error, OSError)
+    writer.close()
+    assert isinstance(writer.error, OSError) and errors == [writer.error]
