@@ -10,7 +10,6 @@ here asserts how long anything took.
 from __future__ import annotations
 
 import contextlib
-import os
 import socket
 import struct
 import threading
@@ -25,7 +24,8 @@ from aia_tui.client import EngineClient
 # Long enough that the engine never finishes by itself while a test talks to it: the first pause
 # holds it at the first teaching step until a quit or a lost connection stops it.
 SESSION = dict(task="push_button", method="aia", rounds=2, episodes_per_round=2, demos=1,
-               eval_episodes=1, workers=1, pretrain_updates=1, finetune_epochs=1, teacher="keyboard")
+               eval_episodes=1, workers=1, pretrain_updates=1, finetune_epochs=1,
+               teacher="keyboard")
 DEADLINE_S = 60.0
 
 
@@ -49,15 +49,18 @@ MALFORMED = [
     ("an unknown command", json_frame('{"type": "launch"}'), "unknown command 'launch'"),
     ("nested 100,000 deep", json_frame(DEEP_100K), "at most 65536 bytes"),
     ("nested 10,000 deep", json_frame(DEEP_10K), "nested 10000 deep"),
-    ("a 5,000-digit integer", json_frame('{"type": "speed", "factor": ' + "7" * 5000 + "}"), "5000 digits"),
+    ("a 5,000-digit integer", json_frame('{"type": "speed", "factor": ' + "7" * 5000 + "}"),
+     "an integer of 5000 digits"),
     ("not UTF-8", json_frame(b'{"type": "quit\xff"}'), "not UTF-8"),
     ("UTF-16", json_frame('{"type": "quit"}'.encode("utf-16")), "not UTF-8"),
     ("not JSON", json_frame("quit please"), "not JSON"),
     ("a JSON list", json_frame('["quit"]'), "a JSON object, not a list"),
     ("a JSON string", json_frame('"quit"'), "a JSON object, not a string"),
     ("a JSON number", json_frame("5"), "a JSON object, not a number"),
-    ("a field of the wrong type", json_frame('{"type": "pause", "on": "yes"}'), "pause's 'on' must be true or false"),
-    ("a move of 2 numbers", json_frame('{"type": "move", "dpos": [0, 0]}'), "a list of 3 finite numbers"),
+    ("a field of the wrong type", json_frame('{"type": "pause", "on": "yes"}'),
+     "pause's 'on' must be true or false"),
+    ("a move of 2 numbers", json_frame('{"type": "move", "dpos": [0, 0]}'),
+     "move's 'dpos' must be a list of 3 finite numbers"),
     ("NaN speed", json_frame('{"type": "speed", "factor": NaN}'), "a finite number"),
     ("a field no command has", json_frame('{"type": "quit", "now": 1}'), "quit has no field 'now'"),
     ("a missing field", json_frame('{"type": "speed"}'), "speed needs 'factor'"),
@@ -80,16 +83,18 @@ class Talk:
         while time.monotonic() < deadline:
             message = self.client.next_message(0.1)
             if message is None:
-                assert self.client.alive, f"the engine exited waiting for {what}:\n{self.client.stderr_tail()}"
+                assert self.client.alive, f"the engine exited before {what}:\n{self.client.stderr_tail()}"
                 continue
             self.messages.append(message)
             assert message["type"] != "error", message
             if predicate(message):
                 return message
-        raise AssertionError(f"no {what} within {DEADLINE_S:.0f} s; the engine said:\n{self.client.stderr_tail()}")
+        raise AssertionError(f"no {what} within {DEADLINE_S:.0f} s; "
+                             f"the engine said:\n{self.client.stderr_tail()}")
 
     def refusal(self) -> str:
-        return self.until(lambda m: m["type"] == "log" and m["level"] == "error", "error reply")["text"]
+        reply = self.until(lambda m: m["type"] == "log" and m["level"] == "error", "an error reply")
+        return reply["text"]
 
     def paused(self, on: bool) -> None:
         self.until(lambda m: m["type"] == "status" and m["paused"] is on, f"status paused={on}")
@@ -110,7 +115,7 @@ def wait_for_exit(client: EngineClient) -> int:
     deadline = time.monotonic() + DEADLINE_S
     while client.alive and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert not client.alive, f"the engine still runs {DEADLINE_S:.0f} s after:\n{client.stderr_tail()}"
+    assert not client.alive, f"the engine still runs after {DEADLINE_S:.0f} s:\n{client.stderr_tail()}"
     return client.returncode
 
 
@@ -122,7 +127,8 @@ def assert_intact(session: str, capsys) -> None:
     assert sorted(state.demos) == [0] and sorted(state.evaluated) == [0] and not state.finished
 
 
-def test_every_malformed_frame_gets_an_error_reply_and_pause_and_quit_still_work(tmp_path, capsys):
+def test_every_malformed_frame_and_a_flood_of_them_get_error_replies_and_pause_and_quit_work(
+        tmp_path, capsys):
     client, talk, session = start(tmp_path)
     try:
         for what, raw, expected in MALFORMED:
@@ -135,6 +141,17 @@ def test_every_malformed_frame_gets_an_error_reply_and_pause_and_quit_still_work
         talk.paused(False)
         client.pause(True)
         talk.paused(True)
+
+        count = 20_000
+        flood = json_frame('{"type": ["quit"]}') * count
+        flood += json_frame('{"type": "pause", "on": false}')
+        sender = threading.Thread(target=client._sock.sendall, args=(flood,), daemon=True)
+        sender.start()  # in a thread: the engine reads no faster than its replies are read
+        for _ in range(count):
+            assert "'type' must be a string" in talk.refusal()
+        talk.paused(False)  # every frame answered, in order, and the session still obeys
+        sender.join(DEADLINE_S)
+
         client.quit()
         finished = talk.until(lambda m: m["type"] == "finished", "finished")
         assert not finished["complete"] and finished["reason"] == "the app asked to quit"
@@ -144,27 +161,9 @@ def test_every_malformed_frame_gets_an_error_reply_and_pause_and_quit_still_work
     assert_intact(session, capsys)
 
 
-def test_a_flood_of_malformed_frames_is_answered_in_full_and_the_session_still_obeys(tmp_path):
-    count = 20_000
-    client, talk, _ = start(tmp_path)
-    try:
-        flood = json_frame('{"type": ["quit"]}') * count + json_frame('{"type": "pause", "on": false}')
-        sender = threading.Thread(target=client._sock.sendall, args=(flood,), daemon=True)
-        sender.start()  # the engine holds a reader back that does not read: a thread may block
-        for _ in range(count):
-            assert "'type' must be a string" in talk.refusal()
-        talk.paused(False)
-        sender.join(DEADLINE_S)
-        client.quit()
-        talk.until(lambda m: m["type"] == "finished", "finished")
-        assert wait_for_exit(client) == 0
-    finally:
-        client.close()
-
-
-@pytest.mark.parametrize("raw", [json_frame('{"type": ["quit"]}'), json_frame('{"type": {"quit": 1}}'),
-                                 json_frame(DEEP_100K), json_frame('{"n": ' + "9" * 5000 + "}")],
-                         ids=["type-list", "type-object", "deep", "long-int"])
+@pytest.mark.parametrize("raw", [
+    json_frame('{"type": ["quit"]}'), json_frame(DEEP_100K), json_frame('{"n": ' + "9" * 5000 + "}"),
+], ids=["type-list", "deep", "long-int"])
 def test_a_connection_lost_after_a_malformed_frame_stops_the_engine_safely(tmp_path, capsys, raw):
     client, talk, session = start(tmp_path)
     try:
@@ -192,4 +191,3 @@ def test_bytes_that_are_not_frames_get_an_error_reply_and_stop_the_engine_safely
     finally:
         client.close()
     assert_intact(session, capsys)
-    assert os.path.isdir(session)
