@@ -229,7 +229,7 @@ def _json_kind(value) -> str:
         return json.dumps(value)
     if isinstance(value, (int, float)):
         return "a number"
-    return {str: "a string", list: "a list", dict: "an object"}[type(value)]
+    return {str: "a string", list: "a list", dict: "an object"}.get(type(value), type(value).__name__)
 
 
 def _brief(value, limit: int = 40) -> str:
