@@ -545,12 +545,6 @@ def _log_line(text: str) -> None:
 # -- command line ----------------------------------------------------------------------------
 
 
-def teacher_choice(text: str) -> str:
-    from aia_engine.cli.common import teacher_name
-
-    return text if text == KEYBOARD else teacher_name(text)
-
-
 def speed_factor(text: str) -> float:
     try:
         return _check_speed(float(text))
@@ -559,32 +553,18 @@ def speed_factor(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from aia_engine.cli.common import method_name, positive_int, seed_int, task_name
+    from aia_engine.cli.common import add_spec_options, existing_dir, output_dir
 
-    defaults = NewSession("", "")
     parser = argparse.ArgumentParser(
         prog="python -m aia_engine.server", description="run one teaching session for one app"
     )
     parser.add_argument("--socket", required=True, help="Unix socket path, in a 0700 directory")
-    parser.add_argument("--resume", metavar="SESSION", help="continue this session directory")
-    parser.add_argument("--task", type=task_name)
-    parser.add_argument("--method", type=method_name)
-    parser.add_argument("--teacher", type=teacher_choice, default=defaults.teacher,
-                        help="'keyboard' (the operator) or a simulated profile")
-    parser.add_argument("--rounds", type=positive_int, default=defaults.rounds)
-    parser.add_argument("--episodes-per-round", type=positive_int,
-                        default=defaults.episodes_per_round)
-    parser.add_argument("--seed", type=seed_int, default=defaults.seed)
-    parser.add_argument("--demos", type=positive_int, default=defaults.demos,
-                        help="initial demonstrations")
-    parser.add_argument("--eval-episodes", type=positive_int, default=defaults.eval_episodes)
-    parser.add_argument("--workers", type=positive_int, default=defaults.workers,
-                        help="evaluation worker processes")
-    parser.add_argument("--pretrain-updates", type=positive_int, default=defaults.pretrain_updates)
-    parser.add_argument("--finetune-epochs", type=positive_int, default=defaults.finetune_epochs)
-    parser.add_argument("--session",
-                        help="session directory (default: a new one under the sessions directory)")
-    parser.add_argument("--sessions-dir", help="where sessions live")
+    parser.add_argument("--resume", metavar="SESSION", type=existing_dir, help="continue this session directory")
+    add_spec_options(parser, overrides={"teacher": {"default": NewSession.teacher}})
+    parser.add_argument("--session", type=output_dir,
+                        help="session directory, used as given: it wins over --sessions-dir "
+                             "(default: a new one under the sessions directory)")
+    parser.add_argument("--sessions-dir", type=output_dir, help="where the new session is made without --session")
     parser.add_argument("--pace", action="store_true",
                         help="pace a scripted teacher at the control rate (the keyboard always is)")
     parser.add_argument("--speed", type=speed_factor, default=1.0,

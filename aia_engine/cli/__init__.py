@@ -11,7 +11,7 @@ import argparse
 import sys
 
 from aia_engine.cli import app, bench, doctor, policy, tasks, teaching
-from aia_engine.cli.common import err_console, literal
+from aia_engine.cli.common import err_console, literal, shown_path
 from aia_engine.errors import AiaError
 
 __all__ = ["build_parser", "main"]
@@ -43,3 +43,16 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         err_console.print("interrupted")
         return 130
+    except OSError as exc:
+        # The last resort: the path arguments were checked, but the disk can change under a command.
+        err_console.print(f"[bold red]error:[/] {literal(_os_problem(exc))}", highlight=False, soft_wrap=True)
+        return 1
+
+
+def _os_problem(exc: OSError) -> str:
+    """An OSError as one line naming the path(s) it is about."""
+    what = exc.strerror or str(exc)
+    paths = [shown_path(p) for p in (exc.filename, exc.filename2) if p is not None]
+    if not paths:
+        return what
+    return f"cannot use {' -> '.join(paths)}: {what}; check the path and run the command again"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from aia_engine.cli.common import method_name, positive_int, seed_int, task_name
+from aia_engine.cli.common import add_spec_options, output_dir
 
 
 def cmd_teach(args: argparse.Namespace) -> int:
@@ -25,16 +25,13 @@ def cmd_review(args: argparse.Namespace) -> int:
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Add `teach` and `review`."""
     teach = sub.add_parser("teach", help="the teaching app (the default in a terminal)")
-    teach.add_argument("--task", type=task_name, help="start directly with this task (and --method)")
-    teach.add_argument("--method", type=method_name)
-    teach.add_argument("--teacher", help="keyboard (you, the default) or a simulated profile")
-    for flag in ("--rounds", "--episodes-per-round", "--demos", "--eval-episodes", "--workers",
-                 "--pretrain-updates", "--finetune-epochs"):
-        teach.add_argument(flag, type=positive_int)
-    teach.add_argument("--seed", type=seed_int)
+    add_spec_options(teach, defaults=False, overrides={
+        "task": {"help": "start directly with this task (and --method)"},
+        "teacher": {"help": "keyboard (you, the default) or a simulated profile"},
+    })
     teach.add_argument("--graphics", default="auto", help="auto | halfblock | sixel | kitty")
     teach.add_argument("--theme", help="a theme from themes/ (default: the one you chose last)")
-    teach.add_argument("--sessions-dir", help="where sessions live")
+    teach.add_argument("--sessions-dir", type=output_dir, help="where sessions live")
     teach.set_defaults(func=cmd_teach)
 
     review = sub.add_parser("review", help="review sessions: rounds, episodes, frame playback")

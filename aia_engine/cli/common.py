@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import json
+import os
+import stat
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from rich.console import Console
@@ -40,18 +44,103 @@ def positive_int(text: str) -> int:
     return value
 
 
-def seed_int(text: str) -> int:
-    value = _int(text)
-    if not 0 <= value < 2**31:
-        raise argparse.ArgumentTypeError(f"a seed must be between 0 and 2147483647, got {text!r}")
-    return value
+def count_type(low: int, high: int) -> Callable[[str], int]:
+    """The argparse type of a count from ``low`` to ``high`` (a bound of aia_engine.limits)."""
+
+    def count(text: str) -> int:
+        value = _int(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be a whole number from {low} to {high}, got {_shown(text)}")
+        return value
+
+    return count
 
 
 def _int(text: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not a whole number: {_shown(text)}") from None
+
+
+def _shown(text: str, limit: int = 60) -> str:
+    """Text as an error message quotes it: control characters escaped, cut short if long."""
+    from aia_engine.text import visible
+
+    shown = visible(repr(text))
+    return shown if len(shown) <= limit else f"{shown[:limit]}… ({len(text)} characters)"
+
+
+# -- session settings, from the one schema (aia_engine.data.session.SessionSpec) --------------
+
+
+def spec_type(setting: str) -> Callable[[str], object]:
+    """The argparse type of the SessionSpec field ``setting``: the text read as the field's type
+    and checked by the same function that checks a session.json."""
+    from aia_engine.data.session import setting_problem, spec_field
+
+    whole = "range" in spec_field(setting).metadata
+
+    def parse(text: str) -> object:
+        value: object = text
+        if whole:
+            try:
+                value = int(text)
+            except ValueError:
+                pass  # the check below says what a valid value is
+        problem = setting_problem(setting, value)
+        if problem:
+            raise argparse.ArgumentTypeError(problem)
+        return value
+
+    parse.__name__ = setting
+    return parse
+
+
+def spec_option(setting: str) -> str:
+    """The command-line option of a SessionSpec field (``--demos`` for initial_demos)."""
+    from aia_engine.data.session import spec_field
+
+    return "--" + (spec_field(setting).metadata.get("option") or setting).replace("_", "-")
+
+
+def add_spec_options(
+    parser: argparse.ArgumentParser,
+    *,
+    required: tuple[str, ...] = (),
+    defaults: bool = True,
+    overrides: dict[str, dict] | None = None,
+) -> None:
+    """One option for each SessionSpec setting, with the schema's type, range, default and help.
+
+    ``required`` names the settings that must be given; ``defaults=False`` leaves the ones not
+    given None (for a caller that fills them in itself); ``overrides`` gives a setting's other
+    add_argument keywords where a command narrows it (`aia run` takes only simulated teachers).
+    """
+    from dataclasses import MISSING
+
+    from aia_engine.data.session import spec_fields
+
+    for f in spec_fields():
+        meta = f.metadata
+        if not meta.get("cli", True):
+            continue
+        has_default = defaults and f.default is not MISSING and f.name not in required
+        keywords: dict = {"type": spec_type(f.name), "help": meta["help"]}
+        if "range" in meta:
+            keywords["help"] += " ({}-{}{})".format(*meta["range"], ", default %(default)s" if has_default else "")
+        elif has_default:
+            keywords["help"] += " (default %(default)s)"
+        if f.name in required:
+            keywords["required"] = True
+        elif has_default:
+            keywords["default"] = f.default
+        keywords.update((overrides or {}).get(f.name, {}))
+        parser.add_argument(spec_option(f.name), **keywords)
+
+
+def seed_int(text: str) -> int:
+    return spec_type("seed")(text)
 
 
 def positive_float(text: str) -> float:
@@ -75,11 +164,7 @@ def fraction(text: str) -> float:
 
 
 def method_name(text: str) -> str:
-    from aia_engine.teach.methods import methods
-
-    if text not in methods():
-        raise argparse.ArgumentTypeError(f"unknown method {text!r}; valid methods: {', '.join(methods())}")
-    return text
+    return spec_type("method")(text)
 
 
 def teacher_name(text: str) -> str:
@@ -91,19 +176,150 @@ def teacher_name(text: str) -> str:
 
 
 def task_name(text: str) -> str:
-    from aia_engine.tasks.registry import task_names
-
-    if text not in task_names():
-        raise argparse.ArgumentTypeError(
-            f"unknown task {text!r}; valid tasks: {', '.join(task_names())}"
-        )
-    return text
+    return spec_type("task")(text)
 
 
 def _all_tasks() -> list[str]:
     from aia_engine.tasks.registry import task_names
 
     return task_names()
+
+
+# -- path types: every path argument is checked before a command starts ------------------------
+
+NAME_MAX = 255  # bytes in one file name (ext4, xfs, btrfs, tmpfs, APFS)
+PATH_MAX = 4095  # bytes in a whole path
+
+
+def output_dir(text: str) -> str:
+    """A directory to write into: an existing one, or one that can be made (no part of it a file)."""
+    path = _checked_path(text)
+    info = _stat(path)
+    if info is None:
+        _check_can_make(path)
+    elif not _is_dir(info):
+        raise argparse.ArgumentTypeError(f"{shown_path(path)} is a file, not a directory; name a directory "
+                                         "(it is made if missing)")
+    return text
+
+
+def output_file(text: str) -> str:
+    """A file to write: not a directory, in a directory that exists."""
+    path = _checked_path(text)
+    info = _stat(path)
+    if info is not None and _is_dir(info):
+        raise argparse.ArgumentTypeError(f"{shown_path(path)} is a directory; name a file to write")
+    if info is not None and not _is_file(info):
+        raise argparse.ArgumentTypeError(f"{shown_path(path)} is not a regular file; name a file to write")
+    parent = path.parent
+    parent_info = _stat(parent)
+    if parent_info is None:
+        raise argparse.ArgumentTypeError(f"the directory {shown_path(parent)} does not exist; create it "
+                                         "or name a file in a directory that exists")
+    if not _is_dir(parent_info):
+        raise argparse.ArgumentTypeError(f"{shown_path(parent)} is a file, not a directory, so "
+                                         f"{shown_path(path)} cannot be written")
+    return text
+
+
+def output_file_or_dir(text: str) -> str:
+    """A file to write, or an existing directory to write a file of its own name into."""
+    info = _stat(_checked_path(text))
+    return text if info is not None and _is_dir(info) else output_file(text)
+
+
+def existing_dir(text: str) -> str:
+    path = _checked_path(text)
+    info = _stat(path)
+    if info is None:
+        raise argparse.ArgumentTypeError(f"{shown_path(path)} does not exist")
+    if not _is_dir(info):
+        raise argparse.ArgumentTypeError(f"{shown_path(path)} is a file, not a directory")
+    return text
+
+
+def existing_file(text: str) -> str:
+    path = _checked_path(text)
+    info = _stat(path)
+    if info is None:
+        raise argparse.ArgumentTypeError(f"{shown_path(path)} does not exist")
+    if _is_dir(info):
+        raise argparse.ArgumentTypeError(f"{shown_path(path)} is a directory, not a file")
+    if not _is_file(info):
+        raise argparse.ArgumentTypeError(f"{shown_path(path)} is not a regular file")
+    return text
+
+
+def shown_path(path: object, limit: int = 120) -> str:
+    """A path as a message names it: control characters escaped, the middle of a long one left out."""
+    from aia_engine.text import visible
+
+    text = visible(str(path))
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit // 2]}…{text[-limit // 4:]} ({len(str(path))} characters)"
+
+
+def _checked_path(text: str) -> Path:
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path; name a file or directory")
+    if "\0" in text:
+        raise argparse.ArgumentTypeError(f"{shown_path(text)} contains a NUL character")
+    encoded = os.fsencode(text)
+    for name in encoded.split(b"/"):
+        if len(name) > NAME_MAX:
+            raise argparse.ArgumentTypeError(
+                f"a name in {shown_path(text)} is {len(name)} bytes long; a file name can have at most {NAME_MAX}"
+            )
+    if len(encoded) > PATH_MAX:
+        raise argparse.ArgumentTypeError(
+            f"{shown_path(text)} is {len(encoded)} bytes long; a path can have at most {PATH_MAX}"
+        )
+    return Path(text)
+
+
+def _stat(path: Path) -> os.stat_result | None:
+    """``path``'s status (following links), None where nothing is there; any other failure
+    is a message naming the path."""
+    try:
+        return os.stat(path)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        if exc.errno == errno.ENOTDIR:
+            raise argparse.ArgumentTypeError(f"{shown_path(_file_in_the_way(path))} is a file, not a "
+                                             f"directory, so {shown_path(path)} cannot be used") from None
+        raise argparse.ArgumentTypeError(f"cannot use {shown_path(path)}: {exc.strerror}") from None
+
+
+def _file_in_the_way(path: Path) -> Path:
+    """The first of ``path``'s ancestors, from the root down, that is not a directory."""
+    for ancestor in reversed(path.parents):
+        try:
+            if not _is_dir(os.stat(ancestor)):
+                return ancestor
+        except OSError:
+            break
+    return path.parent
+
+
+def _check_can_make(path: Path) -> None:
+    """A missing directory can be made when its nearest existing ancestor is a directory."""
+    for ancestor in path.absolute().parents:
+        info = _stat(ancestor)
+        if info is not None:
+            if not _is_dir(info):
+                raise argparse.ArgumentTypeError(f"{shown_path(ancestor)} is a file, not a directory, so "
+                                                 f"{shown_path(path)} cannot be made")
+            return
+
+
+def _is_dir(info: os.stat_result) -> bool:
+    return stat.S_ISDIR(info.st_mode)
+
+
+def _is_file(info: os.stat_result) -> bool:
+    return stat.S_ISREG(info.st_mode)
 
 
 def _write_json(path: str | None, data: dict) -> None:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from aia_engine.cli.common import console, literal
+from aia_engine.cli.common import console, existing_dir, literal
 
 
 def cmd_doctor(args: argparse.Namespace) -> int:
@@ -46,7 +46,7 @@ def cmd_doctor(args: argparse.Namespace) -> int:
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Add `doctor`."""
     doc = sub.add_parser("doctor", help="check a session on disk for damage; repair it with --repair")
-    doc.add_argument("session", help="session directory")
+    doc.add_argument("session", type=existing_dir, help="session directory")
     doc.add_argument("--repair", action="store_true",
                      help="apply the repairs listed (files are moved to SESSION/quarantine/, never deleted)")
     doc.set_defaults(func=cmd_doctor)

@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 
 from aia_engine.cli.common import (
-    CliError, _write_json, literal, console, err_console, fraction, positive_float, positive_int, seed_int, task_name,
+    CliError, _write_json, literal, console, err_console, existing_dir, existing_file, fraction, output_file,
+    positive_float, positive_int, seed_int, task_name,
 )
 
 
@@ -100,9 +101,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     train_defaults = TrainConfig()
 
     train = sub.add_parser("train", help="train a policy by behavioural cloning from episode directories")
-    train.add_argument("episodes", nargs="+", help="directories of episode files")
-    train.add_argument("--out", required=True, help="checkpoint file to write (.safetensors)")
-    train.add_argument("--init", help="fine-tune this checkpoint instead of starting from scratch")
+    train.add_argument("episodes", nargs="+", type=existing_dir, help="directories of episode files")
+    train.add_argument("--out", type=output_file, required=True, help="checkpoint file to write (.safetensors)")
+    train.add_argument("--init", type=existing_file, help="fine-tune this checkpoint instead of starting from scratch")
     train.add_argument("--epochs", type=positive_int, default=train_defaults.epochs)
     train.add_argument("--batch-size", type=positive_int, default=train_defaults.batch_size)
     train.add_argument("--lr", type=positive_float, default=train_defaults.lr)
@@ -111,11 +112,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     train.set_defaults(func=cmd_train)
 
     ev = sub.add_parser("eval", help="evaluate a checkpoint on held-out seeds")
-    ev.add_argument("checkpoint", nargs="?", help="checkpoint file (.safetensors)")
+    ev.add_argument("checkpoint", nargs="?", type=existing_file, help="checkpoint file (.safetensors)")
     ev.add_argument("--oracle", action="store_true", help="evaluate the task's oracle instead")
     ev.add_argument("--task", type=task_name, help="task (default: the checkpoint's)")
     ev.add_argument("--episodes", type=positive_int, default=50)
     ev.add_argument("--seed", type=seed_int, default=0, help="evaluation seed set")
     ev.add_argument("--workers", type=positive_int, default=1, help="parallel worker processes")
-    ev.add_argument("--json", help="also write the report to this JSON file")
+    ev.add_argument("--json", type=output_file, help="also write the report to this JSON file")
     ev.set_defaults(func=cmd_eval)

@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from aia_engine import limits
 from aia_engine.cli.common import (
-    CliError, _all_tasks, console, err_console, positive_int, seed_int, task_name,
+    CliError, _all_tasks, console, count_type, err_console, output_dir, seed_int, task_name,
 )
 
 
@@ -36,8 +37,6 @@ def cmd_demos(args: argparse.Namespace) -> int:
     from aia_engine.teach.demos import record_oracle_episode
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise CliError(f"{out} exists and is not a directory; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     existing = episode_files(out)
     if existing and not args.append:
@@ -152,9 +151,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
     demos = sub.add_parser("demos", help="record oracle demonstrations as episode files")
     demos.add_argument("--task", type=task_name, required=True)
-    demos.add_argument("--n", type=positive_int, required=True, help="number of demonstrations")
+    demos.add_argument("--n", type=count_type(1, limits.MAX_DEMOS), required=True,
+                       help=f"number of demonstrations (1-{limits.MAX_DEMOS})")
     demos.add_argument("--seed", type=seed_int, default=0, help="seed of the first episode (then +1 each)")
-    demos.add_argument("--out", required=True, help="directory for episode_NNNNN.npz files")
+    demos.add_argument("--out", type=output_dir, required=True, help="directory for episode_NNNNN.npz files")
     demos.add_argument("--append", action="store_true", help="add to episodes already in --out")
     demos.add_argument("--no-scene", action="store_true", help="do not record scene-camera frames")
     demos.set_defaults(func=cmd_demos)
@@ -162,5 +162,5 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     frames = sub.add_parser("frames", help="save the wrist and scene views at reset as PNG files")
     frames.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
     frames.add_argument("--seed", type=seed_int, default=0)
-    frames.add_argument("--out", default="docs/images", help="directory for the PNG files")
+    frames.add_argument("--out", type=output_dir, default="docs/images", help="directory for the PNG files")
     frames.set_defaults(func=cmd_frames)

@@ -6,11 +6,14 @@ import argparse
 from pathlib import Path
 
 from aia_engine.cli.common import (
-    CliError, console, err_console, literal, method_name, positive_int, seed_int, task_name, teacher_name,
+    CliError, add_spec_options, console, err_console, existing_dir, literal, output_dir, output_file_or_dir,
+    teacher_name,
 )
 from aia_engine.data.atomic import DiskFullError
-from aia_engine.data.session import SessionSpec
 from aia_engine.errors import AiaError
+
+
+SESSION_WINS = "--session wins over --sessions-dir, which is then not used"
 
 
 def cmd_methods(args: argparse.Namespace) -> int:
@@ -78,6 +81,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         args.task, args.method, args.teacher, args.rounds, args.episodes_per_round, args.demos, args.seed,
         args.eval_episodes, args.workers, args.pretrain_updates, args.finetune_epochs,
     )
+    if args.session and args.sessions_dir:
+        err_console.print(f"note: {SESSION_WINS}; the session is {literal(args.session)}", highlight=False,
+                          soft_wrap=True)
     try:
         session = create_session(spec, args.session, args.sessions_dir)
     except DiskFullError as exc:
@@ -190,36 +196,26 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     meth.set_defaults(func=cmd_methods)
 
     run = sub.add_parser("run", help="run a teaching session headless with a simulated teacher")
-    run.add_argument("--task", type=task_name, required=True)
-    run.add_argument("--method", type=method_name, required=True)
-    run.add_argument("--rounds", type=positive_int, default=SessionSpec.rounds)
-    run.add_argument("--episodes-per-round", type=positive_int, default=SessionSpec.episodes_per_round)
-    run.add_argument("--teacher", type=teacher_name, default=SessionSpec.teacher,
-                     help="simulated teacher profile")
-    run.add_argument("--seed", type=seed_int, default=SessionSpec.seed)
-    run.add_argument("--demos", type=positive_int, default=SessionSpec.initial_demos,
-                     help="initial demonstrations")
-    run.add_argument("--eval-episodes", type=positive_int, default=SessionSpec.eval_episodes)
-    run.add_argument("--workers", type=positive_int, default=SessionSpec.eval_workers,
-                     help="evaluation worker processes")
-    run.add_argument("--pretrain-updates", type=positive_int, default=SessionSpec.pretrain_updates)
-    run.add_argument("--finetune-epochs", type=positive_int, default=SessionSpec.finetune_epochs)
-    run.add_argument("--session", help="session directory (default: a new one under the sessions directory)")
-    run.add_argument("--sessions-dir", help="where sessions live (default: see `aia sessions`)")
+    add_spec_options(run, required=("task", "method"),
+                     overrides={"teacher": {"type": teacher_name, "help": "simulated teacher profile (default %(default)s)"}})
+    run.add_argument("--session", type=output_dir, help=f"session directory, used as given: {SESSION_WINS} "
+                     "(default: a new one under the sessions directory)")
+    run.add_argument("--sessions-dir", type=output_dir,
+                     help="where the new session is made when --session is not given (default: see `aia sessions`)")
     run.set_defaults(func=cmd_run)
 
     resume = sub.add_parser("resume", help="continue a stopped session")
-    resume.add_argument("session", help="session directory")
+    resume.add_argument("session", type=existing_dir, help="session directory")
     resume.set_defaults(func=cmd_resume)
 
     sess = sub.add_parser("sessions", help="list sessions")
-    sess.add_argument("--sessions-dir", help="where sessions live (default: $AIA_SESSIONS_DIR, a checkout's sessions/, or the user data directory)")
+    sess.add_argument("--sessions-dir", type=existing_dir, help="where sessions live (default: $AIA_SESSIONS_DIR, a checkout's sessions/, or the user data directory)")
     sess.set_defaults(func=cmd_sessions)
 
     from aia_engine.data.export import FORMATS
 
     exp = sub.add_parser("export", help="write a session's summary as Markdown, HTML, JSON or CSV")
-    exp.add_argument("session", help="session directory")
+    exp.add_argument("session", type=existing_dir, help="session directory")
     exp.add_argument("--format", default="md", choices=FORMATS, help="md | html | json | csv (default md)")
-    exp.add_argument("--out", help="file, or an existing directory (default SESSION/export/summary.FORMAT)")
+    exp.add_argument("--out", type=output_file_or_dir, help="file, or an existing directory (default SESSION/export/summary.FORMAT)")
     exp.set_defaults(func=cmd_export)

@@ -28,7 +28,7 @@ from aia_engine.data.atomic import TMP_MARK, write_bytes_atomic
 from aia_engine.data.episode import load_episode
 from aia_engine.data.journal import LOCATORS, parse_event, split_lines
 from aia_engine.data.lock import LOCK_NAME, SessionLock, describe_holder
-from aia_engine.data.session import DESCRIPTION, JOURNAL, Session, SessionError, work_file
+from aia_engine.data.session import DESCRIPTION, JOURNAL, Session, SessionError, SpecError, work_file
 from aia_engine.errors import AiaError
 
 WORK_DIRS = ("episodes", "checkpoints", "evals")
@@ -102,6 +102,10 @@ def _add(exam: Examination, file: str, problem: str, advice: str, fix: Fix | Non
 def _check_description(exam: Examination) -> None:
     try:
         Session.open(exam.session)
+    except SpecError as exc:
+        for problem in exc.problems:
+            _add(exam, DESCRIPTION, f"{DESCRIPTION}: invalid spec: {problem}",
+                 f"set it to a valid value in {DESCRIPTION}, or restore the file from a backup")
     except SessionError as exc:
         _add(exam, DESCRIPTION, str(exc),
              f"{DESCRIPTION} describes the session (task, method, seeds): restore it from a backup")

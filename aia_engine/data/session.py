@@ -18,10 +18,10 @@ from __future__ import annotations
 import json
 import platform
 import time
-from dataclasses import dataclass, field
+from dataclasses import MISSING, Field, dataclass, field, fields
 from pathlib import Path
 
-from aia_engine import __version__
+from aia_engine import __version__, limits
 from aia_engine.data.atomic import write_bytes_atomic
 from aia_engine.data.journal import Journal, read_journal
 from aia_engine.errors import AiaError
@@ -35,25 +35,142 @@ class SessionError(AiaError):
     pass
 
 
+KEYBOARD_TEACHER = "keyboard"  # the operator at the keyboard; every other teacher is a simulated profile
+
+
+def _count(default: int, low: int, high: int, help: str, option: str | None = None) -> Field:
+    """A whole-number setting from ``low`` to ``high``; ``option`` is its command-line name
+    where that is not the field's."""
+    return field(default=default, metadata={"range": (low, high), "help": help, "option": option})
+
+
+def _named(registry: str, help: str, default=MISSING) -> Field:
+    """A setting that must be a name in ``registry`` (task, method or teacher)."""
+    return field(default=default, metadata={"registry": registry, "help": help})
+
+
 @dataclass(frozen=True)
 class SessionSpec:
-    """What a session is: fixed when it is created."""
+    """What a session is: fixed when it is created.
 
-    task: str
-    method: str
-    teacher: str = "typical"
-    rounds: int = 3
-    episodes_per_round: int = 10
-    initial_demos: int = 20
-    seed: int = 0
-    eval_episodes: int = 50
-    eval_workers: int = 2
-    pretrain_updates: int = 500
-    finetune_epochs: int = 15
-    name: str = ""
+    The one schema of a session's settings: each field's metadata gives its range (from
+    ``aia_engine.limits``) or the registry its name must be in, its help text and its
+    command-line option. ``from_dict`` checks a ``session.json`` against it on every read, and
+    the command-line parsers of `aia run`, `aia teach` and the engine process take their options
+    from it (``aia_engine.cli.common.add_spec_options``): a file and a command line accept the same values.
+    """
+
+    task: str = _named("task", "task to teach (see `aia tasks`)")
+    method: str = _named("method", "teaching method (see `aia methods`)")
+    teacher: str = _named("teacher", "a simulated teacher profile, or keyboard (the operator, in the app)",
+                          default="typical")
+    rounds: int = _count(3, 1, limits.MAX_ROUNDS, "teaching rounds after pre-training")
+    episodes_per_round: int = _count(10, 1, limits.MAX_EPISODES_PER_ROUND, "teaching episodes per round")
+    initial_demos: int = _count(20, 1, limits.MAX_DEMOS, "initial demonstrations", option="demos")
+    seed: int = _count(0, 0, limits.MAX_SEED, "seed of the session's scenes and training")
+    eval_episodes: int = _count(50, 1, limits.MAX_EVAL_EPISODES, "evaluation episodes per checkpoint")
+    eval_workers: int = _count(2, 1, limits.MAX_WORKERS, "evaluation worker processes", option="workers")
+    pretrain_updates: int = _count(500, 1, limits.MAX_PRETRAIN_UPDATES, "pre-training updates on the demonstrations")
+    finetune_epochs: int = _count(15, 1, limits.MAX_FINETUNE_EPOCHS, "fine-tuning epochs per round")
+    name: str = field(default="", metadata={"max_length": limits.MAX_NAME_LENGTH, "help": "the session's name",
+                                            "cli": False})  # no command-line option
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
+
+    @classmethod
+    def from_dict(cls, data: object, source: object = DESCRIPTION) -> "SessionSpec":
+        """The spec ``data`` (a ``session.json``'s "spec") describes; SpecError lists every field
+        that is missing, unknown or out of its range, naming ``source``."""
+        problems = spec_problems(data)
+        if problems:
+            raise SpecError(source, problems)
+        return cls(**data)
+
+
+class SpecError(SessionError):
+    """A session spec that breaks the schema; ``problems`` names each field, its value and what is valid."""
+
+    def __init__(self, source: object, problems: list[str]) -> None:
+        super().__init__(
+            f"{source} has an invalid spec: {'; '.join(problems)}. Correct it there or restore it from a "
+            f"backup (`aia doctor` lists the problems)"
+        )
+        self.problems = problems
+
+
+def spec_fields() -> tuple[Field, ...]:
+    return fields(SessionSpec)
+
+
+def spec_problems(data: object) -> list[str]:
+    """What is wrong with ``data`` as a session spec: one line per field, empty when it is valid."""
+    if data is None:
+        return ["there is no spec (the session's settings)"]
+    if not isinstance(data, dict):
+        return [f"the spec must be an object of settings, not {_shown(data)}"]
+    known = {f.name: f for f in spec_fields()}
+    problems = [f"unknown field {_shown(key)}" for key in data if key not in known]
+    for name, f in known.items():
+        if name not in data:
+            if f.default is MISSING:
+                problems.append(f"{name} is missing")
+            continue
+        problem = setting_problem(name, data[name])
+        if problem:
+            problems.append(f"{name}: {problem}")
+    return problems
+
+
+def setting_problem(name: str, value: object) -> str | None:
+    """Why ``value`` is not valid for the spec field ``name``, quoting it and saying what is valid;
+    None when it is valid."""
+    meta = spec_field(name).metadata
+    shown = _shown(value)
+    if "range" in meta:
+        low, high = meta["range"]
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            return f"{shown} is not a whole number from {low} to {high}"
+        return None
+    if not isinstance(value, str):
+        return f"{shown} is not a text string"
+    if "max_length" in meta:
+        limit = meta["max_length"]
+        return None if len(value) <= limit else f"{shown} is longer than {limit} characters"
+    registry = meta["registry"]
+    valid = registry_names(registry)
+    if value not in valid:
+        return f"unknown {registry} {shown}; valid {registry}s: {', '.join(valid)}"
+    return None
+
+
+def spec_field(name: str) -> Field:
+    return next(f for f in spec_fields() if f.name == name)
+
+
+def registry_names(registry: str) -> list[str]:
+    """The names a task, method or teacher setting may take (imported late: the registries are
+    heavier than this module)."""
+    if registry == "task":
+        from aia_engine.tasks.registry import task_names
+
+        return task_names()
+    if registry == "method":
+        from aia_engine.teach.methods import methods
+
+        return list(methods())
+    from aia_engine.teach.simulated import PROFILES
+
+    return [*PROFILES, KEYBOARD_TEACHER]
+
+
+def _shown(value: object, limit: int = 40) -> str:
+    """A value as a message quotes it: its repr, cut short if long."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int too long to print in full
+        return "a number too long to show"
+    return text if len(text) <= limit else f"{text[:limit]}… ({len(text)} characters)"
 
 
 @dataclass
@@ -187,7 +304,7 @@ class Session:
             description = json.loads((path / DESCRIPTION).read_text())
         except FileNotFoundError:
             raise SessionError(f"{path} is not a session directory (no {DESCRIPTION})") from None
-        except (json.JSONDecodeError, UnicodeDecodeError):
+        except (ValueError, RecursionError):  # not JSON, not UTF-8, a number or nesting past the parser's limits
             raise SessionError(f"{path / DESCRIPTION} is damaged (not valid JSON)") from None
         if not isinstance(description, dict) or description.get("schema") != SESSION_SCHEMA:
             found = description.get("schema") if isinstance(description, dict) else None
@@ -195,8 +312,5 @@ class Session:
                 f"{path} was written with session schema {found!r}; this version of aia reads "
                 f"schema {SESSION_SCHEMA} (nothing was changed)"
             )
-        try:
-            spec = SessionSpec(**description["spec"])
-        except (KeyError, TypeError) as exc:
-            raise SessionError(f"{path / DESCRIPTION} has an invalid spec ({exc})") from None
+        spec = SessionSpec.from_dict(description.get("spec"), source=path / DESCRIPTION)
         return cls(path, spec, description)
