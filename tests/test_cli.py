@@ -32,8 +32,9 @@ def test_unknown_task_lists_valid_names_and_exits_2():
 
 @pytest.mark.parametrize(
     "flags, problem",
-    [(["--n", "0"], "must be a whole number >= 1"), (["--n", "two"], "not a whole number"),
-     (["--n", "1", "--seed", "-3"], "a seed must be between")],
+    [(["--n", "0"], "must be a whole number from 1 to 1000, got '0'"), (["--n", "two"], "not a whole number"),
+     (["--n", "1001"], "must be a whole number from 1 to 1000"),
+     (["--n", "1", "--seed", "-3"], "-3 is not a whole number from 0 to 2147483647")],
 )
 def test_invalid_numbers_exit_2(capsys, flags, problem, tmp_path):
     with pytest.raises(SystemExit) as info:
@@ -64,7 +65,7 @@ def test_out_that_is_a_file_is_refused(tmp_path, capsys):
     target = tmp_path / "file"
     target.write_text("keep me")
     assert main(["demos", "--task", "push_button", "--n", "1", "--out", str(target)]) == 1
-    assert "is not a directory" in capsys.readouterr().err
+    assert "is a file, not a directory" in capsys.readouterr().err
     assert target.read_text() == "keep me"
 
 

@@ -2,7 +2,8 @@
 
 Without a subcommand it opens the teaching app in a terminal (and, with no terminal, records
 one oracle episode per task and says how it went).
-Exit status: 0 done, 1 a problem with files or data, 2 bad usage (unknown names, bad numbers).
+Exit status: 0 done, 1 a problem with files or data (a path argument that cannot be used
+included), 2 bad usage (unknown names, bad numbers).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import argparse
 import sys
 
 from aia_engine.cli import app, bench, doctor, policy, tasks, teaching
-from aia_engine.cli.common import err_console, literal, shown_path
+from aia_engine.cli.common import Parser, err_console, literal, shown_path
 from aia_engine.errors import AiaError
 
 __all__ = ["build_parser", "main"]
@@ -19,7 +20,7 @@ __all__ = ["build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The `aia` parser, each module adding its own commands (in the order `aia --help` lists them)."""
-    parser = argparse.ArgumentParser(prog="aia", description="AIA Teaching Studio")
+    parser = Parser(prog="aia", description="AIA Teaching Studio")
     from aia_engine import __version__
 
     parser.add_argument("--version", action="version", version=f"aia {__version__}")
@@ -31,11 +32,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        default = "teach" if sys.stdin.isatty() and sys.stdout.isatty() else "show"
-        args = parser.parse_args([default, *(argv or [])])
     try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            default = "teach" if sys.stdin.isatty() and sys.stdout.isatty() else "show"
+            args = parser.parse_args([default, *(argv or [])])
         return args.func(args)
     except AiaError as exc:
         err_console.print(f"[bold red]error:[/] {literal(exc)}", highlight=False, soft_wrap=True)

@@ -187,6 +187,21 @@ def _all_tasks() -> list[str]:
 
 # -- path types: every path argument is checked before a command starts ------------------------
 
+class PathProblem(argparse.ArgumentTypeError):
+    """A path argument that names something that cannot be used: a problem with files, so `aia`
+    exits 1 (see Parser), not 2 as for other bad arguments."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, except that a path argument's problem is a CliError (exit status 1)."""
+
+    def error(self, message: str):
+        failure = sys.exc_info()[1]  # error() is called while handling the ArgumentError
+        if isinstance(failure, argparse.ArgumentError) and isinstance(failure.__context__, PathProblem):
+            raise CliError(message)
+        super().error(message)
+
+
 NAME_MAX = 255  # bytes in one file name (ext4, xfs, btrfs, tmpfs, APFS)
 PATH_MAX = 4095  # bytes in a whole path
 
@@ -198,7 +213,7 @@ def output_dir(text: str) -> str:
     if info is None:
         _check_can_make(path)
     elif not _is_dir(info):
-        raise argparse.ArgumentTypeError(f"{shown_path(path)} is a file, not a directory; name a directory "
+        raise PathProblem(f"{shown_path(path)} is a file, not a directory; name a directory "
                                          "(it is made if missing)")
     return text
 
@@ -208,16 +223,16 @@ def output_file(text: str) -> str:
     path = _checked_path(text)
     info = _stat(path)
     if info is not None and _is_dir(info):
-        raise argparse.ArgumentTypeError(f"{shown_path(path)} is a directory; name a file to write")
+        raise PathProblem(f"{shown_path(path)} is a directory; name a file to write")
     if info is not None and not _is_file(info):
-        raise argparse.ArgumentTypeError(f"{shown_path(path)} is not a regular file; name a file to write")
+        raise PathProblem(f"{shown_path(path)} is not a regular file; name a file to write")
     parent = path.parent
     parent_info = _stat(parent)
     if parent_info is None:
-        raise argparse.ArgumentTypeError(f"the directory {shown_path(parent)} does not exist; create it "
+        raise PathProblem(f"the directory {shown_path(parent)} does not exist; create it "
                                          "or name a file in a directory that exists")
     if not _is_dir(parent_info):
-        raise argparse.ArgumentTypeError(f"{shown_path(parent)} is a file, not a directory, so "
+        raise PathProblem(f"{shown_path(parent)} is a file, not a directory, so "
                                          f"{shown_path(path)} cannot be written")
     return text
 
@@ -232,9 +247,9 @@ def existing_dir(text: str) -> str:
     path = _checked_path(text)
     info = _stat(path)
     if info is None:
-        raise argparse.ArgumentTypeError(f"{shown_path(path)} does not exist")
+        raise PathProblem(f"{shown_path(path)} is not a directory: it does not exist")
     if not _is_dir(info):
-        raise argparse.ArgumentTypeError(f"{shown_path(path)} is a file, not a directory")
+        raise PathProblem(f"{shown_path(path)} is not a directory: it is a file")
     return text
 
 
@@ -242,11 +257,11 @@ def existing_file(text: str) -> str:
     path = _checked_path(text)
     info = _stat(path)
     if info is None:
-        raise argparse.ArgumentTypeError(f"{shown_path(path)} does not exist")
+        raise PathProblem(f"{shown_path(path)} is not a file: it does not exist")
     if _is_dir(info):
-        raise argparse.ArgumentTypeError(f"{shown_path(path)} is a directory, not a file")
+        raise PathProblem(f"{shown_path(path)} is a directory, not a file")
     if not _is_file(info):
-        raise argparse.ArgumentTypeError(f"{shown_path(path)} is not a regular file")
+        raise PathProblem(f"{shown_path(path)} is not a regular file")
     return text
 
 
@@ -262,18 +277,19 @@ def shown_path(path: object, limit: int = 120) -> str:
 
 def _checked_path(text: str) -> Path:
     if not text:
-        raise argparse.ArgumentTypeError("an empty path; name a file or directory")
+        raise PathProblem("an empty path; name a file or directory")
     if "\0" in text:
-        raise argparse.ArgumentTypeError(f"{shown_path(text)} contains a NUL character")
+        raise PathProblem(f"{shown_path(text)} contains a NUL character")
     encoded = os.fsencode(text)
     for name in encoded.split(b"/"):
         if len(name) > NAME_MAX:
-            raise argparse.ArgumentTypeError(
-                f"a name in {shown_path(text)} is {len(name)} bytes long; a file name can have at most {NAME_MAX}"
+            raise PathProblem(
+                f"a name in {shown_path(text)} is {len(name)} bytes long; a file name can have at most "
+                f"{NAME_MAX}: choose a shorter one"
             )
     if len(encoded) > PATH_MAX:
-        raise argparse.ArgumentTypeError(
-            f"{shown_path(text)} is {len(encoded)} bytes long; a path can have at most {PATH_MAX}"
+        raise PathProblem(
+            f"{shown_path(text)} is {len(encoded)} bytes long; a path can have at most {PATH_MAX}: choose a shorter one"
         )
     return Path(text)
 
@@ -287,9 +303,9 @@ def _stat(path: Path) -> os.stat_result | None:
         return None
     except OSError as exc:
         if exc.errno == errno.ENOTDIR:
-            raise argparse.ArgumentTypeError(f"{shown_path(_file_in_the_way(path))} is a file, not a "
+            raise PathProblem(f"{shown_path(_file_in_the_way(path))} is a file, not a "
                                              f"directory, so {shown_path(path)} cannot be used") from None
-        raise argparse.ArgumentTypeError(f"cannot use {shown_path(path)}: {exc.strerror}") from None
+        raise PathProblem(f"cannot use {shown_path(path)}: {exc.strerror}") from None
 
 
 def _file_in_the_way(path: Path) -> Path:
@@ -309,7 +325,7 @@ def _check_can_make(path: Path) -> None:
         info = _stat(ancestor)
         if info is not None:
             if not _is_dir(info):
-                raise argparse.ArgumentTypeError(f"{shown_path(ancestor)} is a file, not a directory, so "
+                raise PathProblem(f"{shown_path(ancestor)} is a file, not a directory, so "
                                                  f"{shown_path(path)} cannot be made")
             return
 

@@ -56,7 +56,7 @@ def cmd_sessions(args: argparse.Namespace) -> int:
         table.add_column(col)
     for path in sorted(p for p in root.glob("*") if p.is_dir()) if root.is_dir() else []:
         try:
-            session = Session.open(path)
+            session = Session.open(path, check_names=False)  # listed, not run: no simulator
             state = session.state()
         except (SessionError, AiaError) as exc:
             table.add_row(literal(path.name), "", "", "", "", "", f"[red]unreadable: {literal(exc)}[/]")

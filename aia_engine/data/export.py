@@ -117,7 +117,7 @@ class ExportError(AiaError):
 
 def summarise_session(session_path: Path) -> dict:
     """Everything an export shows, as plain JSON data."""
-    session = Session.open(Path(session_path))
+    session = Session.open(Path(session_path), check_names=False)  # shown, not used: no simulator
     journal = read_journal(session.path / JOURNAL)
     _check_events(session.path / JOURNAL, journal.events)
     state = SessionState.replay(journal.events)

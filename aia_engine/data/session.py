@@ -79,10 +79,12 @@ class SessionSpec:
         return dict(self.__dict__)
 
     @classmethod
-    def from_dict(cls, data: object, source: object = DESCRIPTION) -> "SessionSpec":
+    def from_dict(cls, data: object, source: object = DESCRIPTION, check_names: bool = True) -> "SessionSpec":
         """The spec ``data`` (a ``session.json``'s "spec") describes; SpecError lists every field
-        that is missing, unknown or out of its range, naming ``source``."""
-        problems = spec_problems(data)
+        that is missing, unknown or out of its range, naming ``source``. ``check_names=False``
+        leaves task, method and teacher unchecked against the registries, which load the
+        simulator: for a reader that only shows them (listing, export)."""
+        problems = spec_problems(data, check_names)
         if problems:
             raise SpecError(source, problems)
         return cls(**data)
@@ -103,7 +105,7 @@ def spec_fields() -> tuple[Field, ...]:
     return fields(SessionSpec)
 
 
-def spec_problems(data: object) -> list[str]:
+def spec_problems(data: object, check_names: bool = True) -> list[str]:
     """What is wrong with ``data`` as a session spec: one line per field, empty when it is valid."""
     if data is None:
         return ["there is no spec (the session's settings)"]
@@ -116,13 +118,13 @@ def spec_problems(data: object) -> list[str]:
             if f.default is MISSING:
                 problems.append(f"{name} is missing")
             continue
-        problem = setting_problem(name, data[name])
+        problem = setting_problem(name, data[name], check_names)
         if problem:
             problems.append(f"{name}: {problem}")
     return problems
 
 
-def setting_problem(name: str, value: object) -> str | None:
+def setting_problem(name: str, value: object, check_names: bool = True) -> str | None:
     """Why ``value`` is not valid for the spec field ``name``, quoting it and saying what is valid;
     None when it is valid."""
     meta = spec_field(name).metadata
@@ -137,6 +139,8 @@ def setting_problem(name: str, value: object) -> str | None:
     if "max_length" in meta:
         limit = meta["max_length"]
         return None if len(value) <= limit else f"{shown} is longer than {limit} characters"
+    if not check_names:
+        return None
     registry = meta["registry"]
     valid = registry_names(registry)
     if value not in valid:
@@ -170,7 +174,8 @@ def _shown(value: object, limit: int = 40) -> str:
         text = repr(value)
     except ValueError:  # an int too long to print in full
         return "a number too long to show"
-    return text if len(text) <= limit else f"{text[:limit]}… ({len(text)} characters)"
+    length = len(value) if isinstance(value, str) else len(text)
+    return text if len(text) <= limit else f"{text[:limit]}… ({length} characters)"
 
 
 @dataclass
@@ -296,7 +301,7 @@ class Session:
         return session
 
     @classmethod
-    def open(cls, path: Path) -> "Session":
+    def open(cls, path: Path, check_names: bool = True) -> "Session":
         path = Path(path)
         if not path.is_dir():
             raise SessionError(f"{path} is not a directory")
@@ -312,5 +317,5 @@ class Session:
                 f"{path} was written with session schema {found!r}; this version of aia reads "
                 f"schema {SESSION_SCHEMA} (nothing was changed)"
             )
-        spec = SessionSpec.from_dict(description.get("spec"), source=path / DESCRIPTION)
+        spec = SessionSpec.from_dict(description.get("spec"), path / DESCRIPTION, check_names)
         return cls(path, spec, description)
