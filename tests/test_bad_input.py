@@ -77,7 +77,6 @@ BAD_SPECS = [
     ("initial_demos", 10**14, f"{10**14} " + whole("initial_demos")),
     ("eval_workers", 10**5, f"{10**5} " + whole("eval_workers")),
     ("rounds", -5, "-5 " + whole("rounds")),
-    ("rounds", 0, "0 " + whole("rounds")),
     ("initial_demos", -1, "-1 " + whole("initial_demos")),
     ("eval_workers", 0, "0 " + whole("eval_workers")),
     ("episodes_per_round", -2, "-2 " + whole("episodes_per_round")),
@@ -109,9 +108,11 @@ def test_doctor_and_resume_name_an_invalid_spec_field(valid_session, tmp_path, c
         assert f"{field}: {problem}" in capsys.readouterr().err
 
 
-def test_a_valid_spec_is_healthy(valid_session, capsys):
+def test_a_valid_spec_is_healthy(valid_session, tmp_path, capsys):
     assert main(["doctor", str(valid_session)]) == 0
     assert "healthy" in capsys.readouterr().out
+    # rounds 0 is a session of pre-training and its evaluation only (a sweep's BC cells and bases)
+    assert main(["doctor", str(with_spec(valid_session, tmp_path / "s", rounds=0))]) == 0
 
 
 @pytest.mark.parametrize("changes, problem", [
@@ -142,9 +143,9 @@ def test_hostile_session_json_is_refused_in_a_subprocess_without_a_traceback(val
 
 
 def test_sessions_lists_an_invalid_spec_as_unreadable_naming_the_field(valid_session, tmp_path, capsys):
-    with_spec(valid_session, tmp_path / "root" / "bad", rounds=0)
+    with_spec(valid_session, tmp_path / "root" / "bad", rounds=-1)
     assert main(["sessions", "--sessions-dir", str(tmp_path / "root")]) == 0
-    assert "rounds: 0 is not a whole number from 1 to 50" in " ".join(capsys.readouterr().out.split())
+    assert "rounds: -1 is not a whole number from 0 to 50" in " ".join(capsys.readouterr().out.split())
 
 
 def test_usage_errors_still_exit_2(capsys):

@@ -64,7 +64,7 @@ class SessionSpec:
     method: str = _named("method", "teaching method (see `aia methods`)")
     teacher: str = _named("teacher", "a simulated teacher profile, or keyboard (the operator, in the app)",
                           default="typical")
-    rounds: int = _count(3, 1, limits.MAX_ROUNDS, "teaching rounds after pre-training")
+    rounds: int = _count(3, 0, limits.MAX_ROUNDS, "teaching rounds after pre-training (0: pre-training only)")
     episodes_per_round: int = _count(10, 1, limits.MAX_EPISODES_PER_ROUND, "teaching episodes per round")
     initial_demos: int = _count(20, 1, limits.MAX_DEMOS, "initial demonstrations", option="demos")
     seed: int = _count(0, 0, limits.MAX_SEED, "seed of the session's scenes and training")
