@@ -7,9 +7,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from aia_engine import limits
 from aia_engine.cli.common import (
-    CliError, _all_tasks, _paper_results, _write_json, console, err_console, method_name,
-    positive_float, positive_int, seed_int, task_name, teacher_name,
+    CliError, _all_tasks, _paper_results, _write_json, console, count, err_console, method_name,
+    positive_float, seed_int, task_name, teacher_name,
 )
 
 
@@ -203,7 +204,7 @@ def cmd_bench_sweep(args: argparse.Namespace) -> int:
     if args.ray_address and args.executor != "ray":
         return _usage_error("--ray-address needs --executor ray")
     store = SweepStore(Path(args.dir))
-    workers = args.workers or os.cpu_count() or 1
+    workers = args.workers or min(os.cpu_count() or 1, limits.MAX_WORKERS)
     if args.dry_run:
         return _print_plan(sweep, store, workers)
     if args.executor == "ray":
@@ -363,16 +364,23 @@ def _names(kind: str):
 
 
 def _seeds(text: str) -> tuple[int, ...]:
-    return tuple(seed_int(part.strip()) for part in text.split(",") if part.strip())
+    seeds = tuple(seed_int(part.strip()) for part in text.split(",") if part.strip())
+    if len(seeds) > limits.MAX_SWEEP_SEEDS:
+        raise argparse.ArgumentTypeError(f"at most {limits.MAX_SWEEP_SEEDS} seeds, got {len(seeds)}")
+    return seeds
 
 
 def _runs(text: str):
     from aia_engine.bench.sweep.scaling import parse_runs
 
     try:
-        return parse_runs(text)
+        runs = parse_runs(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+    for name, workers in runs:
+        if workers > limits.MAX_WORKERS:
+            raise argparse.ArgumentTypeError(f"{name}:{workers}: at most {limits.MAX_WORKERS} workers")
+    return runs
 
 
 def _add_selection(p: argparse.ArgumentParser) -> None:
@@ -382,14 +390,20 @@ def _add_selection(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tasks", type=_names("task"), help="only these tasks (comma-separated)")
     p.add_argument("--methods", type=_names("method"),
                    help="only the cells of these methods (comma-separated)")
-    p.add_argument("--seeds", type=_seeds, help="these seeds instead (comma-separated, e.g. 0,1)")
-    p.add_argument("--demos", type=positive_int, help="initial demonstrations, for every cell")
-    p.add_argument("--rounds", type=positive_int)
-    p.add_argument("--episodes-per-round", type=positive_int)
-    p.add_argument("--eval-episodes", type=positive_int, help="evaluation episodes per checkpoint")
+    p.add_argument("--seeds", type=_seeds,
+                   help=f"these seeds instead (comma-separated, e.g. 0,1; at most {limits.MAX_SWEEP_SEEDS})")
+    p.add_argument("--demos", type=count(limits.MAX_DEMOS),
+                   help=f"initial demonstrations, for every cell (1-{limits.MAX_DEMOS})")
+    p.add_argument("--rounds", type=count(limits.MAX_ROUNDS), help=f"1-{limits.MAX_ROUNDS}")
+    p.add_argument("--episodes-per-round", type=count(limits.MAX_EPISODES_PER_ROUND),
+                   help=f"1-{limits.MAX_EPISODES_PER_ROUND}")
+    p.add_argument("--eval-episodes", type=count(limits.MAX_EVAL_EPISODES),
+                   help=f"evaluation episodes per checkpoint (1-{limits.MAX_EVAL_EPISODES})")
     p.add_argument("--teacher", type=teacher_name, help="simulated teacher profile")
-    p.add_argument("--pretrain-updates", type=positive_int)
-    p.add_argument("--finetune-epochs", type=positive_int)
+    p.add_argument("--pretrain-updates", type=count(limits.MAX_PRETRAIN_UPDATES),
+                   help=f"1-{limits.MAX_PRETRAIN_UPDATES}")
+    p.add_argument("--finetune-epochs", type=count(limits.MAX_FINETUNE_EPOCHS),
+                   help=f"1-{limits.MAX_FINETUNE_EPOCHS}")
 
 
 def _add_sweep_parsers(bench_sub: argparse._SubParsersAction) -> None:
@@ -404,12 +418,14 @@ def _add_sweep_parsers(bench_sub: argparse._SubParsersAction) -> None:
                     "directory share the cells they have in common)")
     sw.add_argument("--executor", choices=EXECUTORS, default="local",
                     help="local processes (default) or Ray")
-    sw.add_argument("--workers", type=positive_int, help="cells at once (default: the cores)")
-    sw.add_argument("--eval-workers", type=positive_int,
-                    help="evaluation processes per cell (default: cores/workers locally; 1 on Ray)")
+    sw.add_argument("--workers", type=count(limits.MAX_WORKERS),
+                    help=f"cells at once (1-{limits.MAX_WORKERS}; default: the cores)")
+    sw.add_argument("--eval-workers", type=count(limits.MAX_WORKERS),
+                    help=f"evaluation processes per cell (1-{limits.MAX_WORKERS}; default: cores/workers "
+                    "locally; 1 on Ray)")
     sw.add_argument("--ray-address", help="join this Ray cluster (default: a local Ray instance)")
-    sw.add_argument("--retries", type=int, default=2,
-                    help="Ray: times a job is retried when its worker dies")
+    sw.add_argument("--retries", type=count(limits.MAX_RETRIES, lowest=0), default=2,
+                    help=f"Ray: times a job is retried when its worker dies (0-{limits.MAX_RETRIES})")
     sw.add_argument("--dry-run", action="store_true", help="list the cells and their state only")
     sw.set_defaults(func=cmd_bench_sweep)
 
@@ -438,7 +454,7 @@ def _add_sweep_parsers(bench_sub: argparse._SubParsersAction) -> None:
     sc.add_argument("--dir", required=True, help="a new directory; each run gets its own in it")
     default_runs = ",".join(f"{n}:{w}" for n, w in DEFAULT_RUNS)
     sc.add_argument("--runs", type=_runs, default=list(DEFAULT_RUNS),
-                    help=f"EXECUTOR:WORKERS,... (default {default_runs})")
+                    help=f"EXECUTOR:WORKERS,... (WORKERS 1-{limits.MAX_WORKERS}; default {default_runs})")
     sc.add_argument("--json", help="also write the figures to this JSON file")
     sc.set_defaults(func=cmd_bench_scaling)
 
@@ -449,18 +465,21 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     bench_sub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)
     step = bench_sub.add_parser("step", help="median cost per control step, by part")
     step.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
-    step.add_argument("--steps", type=positive_int, default=200, help="control steps per task")
+    step.add_argument("--steps", type=count(limits.MAX_BENCH_STEPS), default=200,
+                      help=f"control steps per task (1-{limits.MAX_BENCH_STEPS})")
     step.add_argument("--seed", type=seed_int, default=0)
     step.add_argument("--json", help="also write the figures to this JSON file")
     step.set_defaults(func=cmd_bench_step)
     pol = bench_sub.add_parser("policy", help="training throughput against a naive loop; inference time")
-    pol.add_argument("--repeats", type=positive_int, default=5)
+    pol.add_argument("--repeats", type=count(limits.MAX_BENCH_REPEATS), default=5,
+                     help=f"1-{limits.MAX_BENCH_REPEATS}")
     pol.add_argument("--json", help="also write the figures to this JSON file")
     pol.set_defaults(func=cmd_bench_policy)
     bev = bench_sub.add_parser("eval", help="evaluation episodes/s with 1 and 2 workers")
     bev.add_argument("--task", type=task_name, default="push_button")
     bev.add_argument("--checkpoint", help="checkpoint to run (default: an untrained policy)")
-    bev.add_argument("--episodes", type=positive_int, default=8)
+    bev.add_argument("--episodes", type=count(limits.MAX_EVAL_EPISODES), default=8,
+                     help=f"1-{limits.MAX_EVAL_EPISODES}")
     bev.add_argument("--json", help="also write the figures to this JSON file")
     bev.set_defaults(func=cmd_bench_eval)
     cmp_ = bench_sub.add_parser("compare", help="success per round across sessions (BC-N, CEIL, AIA, ...)")
@@ -469,21 +488,25 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--note", help="a paragraph on the protocol, put above the table")
     cmp_.set_defaults(func=cmd_bench_compare)
     lat = bench_sub.add_parser("latency", help="key press to the engine applying the motion")
-    lat.add_argument("--presses", type=positive_int, default=60)
+    lat.add_argument("--presses", type=count(limits.MAX_BENCH_REPEATS), default=60,
+                     help=f"1-{limits.MAX_BENCH_REPEATS}")
     lat.add_argument("--task", type=task_name, default="push_button")
     lat.add_argument("--speed", type=positive_float, default=1.0)
     lat.add_argument("--json", help="also write the figures to this JSON file")
     lat.set_defaults(func=cmd_bench_latency)
     rt = bench_sub.add_parser("retrain", help="fine-tuning time and loss between rounds")
     rt.add_argument("--task", type=task_name, default="pick_and_lift")
-    rt.add_argument("--epochs", type=positive_int, default=15, help="epochs of the short schedule")
-    rt.add_argument("--long-factor", type=positive_int, default=5, help="the long schedule's multiple")
+    rt.add_argument("--epochs", type=count(limits.MAX_EPOCHS), default=15,
+                    help=f"epochs of the short schedule (1-{limits.MAX_EPOCHS})")
+    rt.add_argument("--long-factor", type=count(limits.MAX_RETRAIN_FACTOR), default=5,
+                    help=f"the long schedule's multiple (1-{limits.MAX_RETRAIN_FACTOR})")
     rt.add_argument("--method", type=method_name, help="process the episodes as this method does (e.g. aia)")
     rt.add_argument("--json", help="also write the figures to this JSON file")
     rt.set_defaults(func=cmd_bench_retrain)
     oracle = bench_sub.add_parser("oracle", help="oracle success, plain and from perturbed states")
     oracle.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
-    oracle.add_argument("--episodes", type=positive_int, default=50)
+    oracle.add_argument("--episodes", type=count(limits.MAX_EVAL_EPISODES), default=50,
+                        help=f"1-{limits.MAX_EVAL_EPISODES}")
     oracle.add_argument("--seed", type=seed_int, default=0)
     oracle.add_argument("--json", help="also write the figures to this JSON file")
     oracle.set_defaults(func=cmd_bench_oracle)

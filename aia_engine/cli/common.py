@@ -40,6 +40,21 @@ def positive_int(text: str) -> int:
     return value
 
 
+def count(upper: int, lowest: int = 1):
+    """An argparse type: a whole number from ``lowest`` to ``upper`` (a bound from
+    ``aia_engine.limits``), so a typo cannot start a run that exhausts the machine."""
+
+    def parse(text: str) -> int:
+        value = _int(text)
+        if not lowest <= value <= upper:
+            raise argparse.ArgumentTypeError(
+                f"must be a whole number from {lowest} to {upper}, got {text!r}"
+            )
+        return value
+
+    return parse
+
+
 def seed_int(text: str) -> int:
     value = _int(text)
     if not 0 <= value < 2**31:

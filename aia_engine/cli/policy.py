@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from aia_engine import limits
 from aia_engine.cli.common import (
-    CliError, _write_json, literal, console, err_console, fraction, positive_float, positive_int, seed_int, task_name,
+    CliError, _write_json, count, literal, console, err_console, fraction, positive_float, seed_int, task_name,
 )
 
 
@@ -87,7 +88,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     console.print(
         f"success {report.success_rate:.0%} (95% interval {lo:.0%}-{hi:.0%}) over {report.episodes} "
         f"episodes, mean length {report.mean_length:.1f} steps, {report.seconds:.1f} s with "
-        f"{args.workers} worker(s)"
+        f"{report.workers} worker(s)"
     )
     _write_json(args.json, report.as_dict())
     return 0
@@ -103,8 +104,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     train.add_argument("episodes", nargs="+", help="directories of episode files")
     train.add_argument("--out", required=True, help="checkpoint file to write (.safetensors)")
     train.add_argument("--init", help="fine-tune this checkpoint instead of starting from scratch")
-    train.add_argument("--epochs", type=positive_int, default=train_defaults.epochs)
-    train.add_argument("--batch-size", type=positive_int, default=train_defaults.batch_size)
+    train.add_argument("--epochs", type=count(limits.MAX_EPOCHS), default=train_defaults.epochs,
+                       help=f"passes over the episodes (1-{limits.MAX_EPOCHS})")
+    train.add_argument("--batch-size", type=count(limits.MAX_BATCH_SIZE), default=train_defaults.batch_size,
+                       help=f"episodes per batch (1-{limits.MAX_BATCH_SIZE})")
     train.add_argument("--lr", type=positive_float, default=train_defaults.lr)
     train.add_argument("--val-fraction", type=fraction, default=0.1, help="episodes held out for validation")
     train.add_argument("--seed", type=seed_int, default=0)
@@ -114,8 +117,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("checkpoint", nargs="?", help="checkpoint file (.safetensors)")
     ev.add_argument("--oracle", action="store_true", help="evaluate the task's oracle instead")
     ev.add_argument("--task", type=task_name, help="task (default: the checkpoint's)")
-    ev.add_argument("--episodes", type=positive_int, default=50)
+    ev.add_argument("--episodes", type=count(limits.MAX_EVAL_EPISODES), default=50,
+                    help=f"evaluation episodes (1-{limits.MAX_EVAL_EPISODES})")
     ev.add_argument("--seed", type=seed_int, default=0, help="evaluation seed set")
-    ev.add_argument("--workers", type=positive_int, default=1, help="parallel worker processes")
+    ev.add_argument("--workers", type=count(limits.MAX_WORKERS), default=1,
+                    help=f"parallel worker processes (1-{limits.MAX_WORKERS}; never more than --episodes)")
     ev.add_argument("--json", help="also write the report to this JSON file")
     ev.set_defaults(func=cmd_eval)

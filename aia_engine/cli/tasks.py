@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from aia_engine import limits
 from aia_engine.cli.common import (
-    CliError, _all_tasks, console, err_console, positive_int, seed_int, task_name,
+    CliError, _all_tasks, console, count, err_console, seed_int, task_name,
 )
 
 
@@ -152,7 +153,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
     demos = sub.add_parser("demos", help="record oracle demonstrations as episode files")
     demos.add_argument("--task", type=task_name, required=True)
-    demos.add_argument("--n", type=positive_int, required=True, help="number of demonstrations")
+    demos.add_argument("--n", type=count(limits.MAX_DEMOS), required=True,
+                       help=f"number of demonstrations (1-{limits.MAX_DEMOS})")
     demos.add_argument("--seed", type=seed_int, default=0, help="seed of the first episode (then +1 each)")
     demos.add_argument("--out", required=True, help="directory for episode_NNNNN.npz files")
     demos.add_argument("--append", action="store_true", help="add to episodes already in --out")

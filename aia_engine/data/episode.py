@@ -17,12 +17,17 @@ Each zip member carries a CRC, so truncation and bit flips are detected on load.
 
 from __future__ import annotations
 
+import io
 import json
+import os
+import struct
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from aia_engine import limits
 from aia_engine.data.atomic import write_atomic
 from aia_engine.errors import AiaError
 
@@ -142,9 +147,6 @@ def load_episode(path: Path, frames: bool = True) -> Episode:
         raise EpisodeFileError(path, "is a directory, not an episode file") from None
     except Exception as exc:  # whatever a damaged or crafted file makes the zip and npy readers raise
         raise EpisodeFileError(path, f"damaged or not an episode file ({type(exc).__name__}: {exc})") from None
-    for name, value in arrays.items():
-        if value.dtype != DTYPES[name]:
-            raise EpisodeFileError(path, f"{name} has dtype {value.dtype}, expected {np.dtype(DTYPES[name])}")
     try:
         episode = Episode(
             task=header["task"],
@@ -165,32 +167,138 @@ def load_episode(path: Path, frames: bool = True) -> Episode:
 
 
 def _read_arrays(path: Path, frames: bool) -> tuple[dict, dict, np.ndarray | None]:
-    """The header, the label arrays and the scene frames of an episode file, read without pickle."""
+    """The header, the label arrays and the scene frames of an episode file, read without pickle.
+
+    Nothing is inflated before the zip's directory and every array's .npy header were checked
+    against the bounds in ``aia_engine.limits``: a small file that declares 40,000 steps of frames,
+    or a zip bomb, is refused having cost a few kilobytes.
+    """
     with open(path, "rb") as f:
         if f.read(len(ZIP_MAGIC)) != ZIP_MAGIC:
             raise EpisodeFileError(path, "damaged or not an episode file (not a zip archive of arrays)")
-    with np.load(path, allow_pickle=False) as data:
-        keys = set(data.files)
-        if "header" not in keys:
-            raise EpisodeFileError(path, "damaged or not an episode file (it has no header array)")
-        header = _parse_header(path, data["header"])
-        missing = [name for name in ARRAYS if name not in keys]
-        if missing:
-            raise EpisodeFileError(path, f"missing arrays: {', '.join(missing)}")
-        arrays = {name: data[name] for name in ARRAYS if frames or name != "frames"}
-        if not frames:
-            arrays["frames"] = np.zeros((len(arrays["actions"]), 128, 128, 3), np.uint8)
-        scene = data["scene_frames"] if frames and "scene_frames" in keys else None
+        _check_directory(path, f)
+        with zipfile.ZipFile(f) as archive:
+            members = {info.filename.removesuffix(".npy"): info for info in archive.infolist()
+                       if info.filename.endswith(".npy")}
+            if "header" not in members:
+                raise EpisodeFileError(path, "damaged or not an episode file (it has no header array)")
+            _check_layout(path, archive, members["header"], "header")
+            header = _parse_header(path, _inflate(archive, members["header"]))
+            missing = [name for name in ARRAYS if name not in members]
+            if missing:
+                raise EpisodeFileError(path, f"missing arrays: {', '.join(missing)}")
+            for name in (*ARRAYS, "scene_frames"):
+                if name in members:
+                    _check_layout(path, archive, members[name], name)
+            arrays = {name: _inflate(archive, members[name]) for name in ARRAYS if frames or name != "frames"}
+            scene = _inflate(archive, members["scene_frames"]) if frames and "scene_frames" in members else None
+    if not frames:
+        arrays["frames"] = np.zeros((len(arrays["actions"]), 128, 128, 3), np.uint8)
     return header, arrays, scene
 
 
+# The zip's end-of-central-directory record: signature, two disk numbers, the members on this disk
+# and in all, the directory's size and offset, the comment's length.
+END_RECORD = struct.Struct("<4s4H2LH")
+END_SIGNATURE, ZIP64_LOCATOR = b"PK\x05\x06", b"PK\x06\x07"
+DIRECTORY_ENTRY_BYTES = 256  # one member's entry in the central directory, name and extras included
+
+
+def _check_directory(path: Path, f) -> None:
+    """Refuse an archive whose directory declares more members than an episode has, before the zip
+    reader builds a record for each: the end record is found as the zip reader finds it."""
+    size = f.seek(0, os.SEEK_END)
+    f.seek(max(0, size - (END_RECORD.size + 0xFFFF + 20)))
+    tail = f.read()
+    at = len(tail) - END_RECORD.size
+    if not (tail[at : at + 4] == END_SIGNATURE and tail[-2:] == b"\0\0"):
+        at = tail.rfind(END_SIGNATURE)
+    if at < 0 or at + END_RECORD.size > len(tail):
+        return  # no end record: the zip reader refuses the file
+    members, directory_bytes = END_RECORD.unpack_from(tail, at)[4:6]
+    if (at >= 20 and tail[at - 20 : at - 16] == ZIP64_LOCATOR) or members > limits.MAX_EPISODE_MEMBERS \
+            or directory_bytes > limits.MAX_EPISODE_MEMBERS * DIRECTORY_ENTRY_BYTES:
+        raise EpisodeFileError(
+            path, f"damaged or not an episode file (its zip directory declares {members} members in "
+            f"{directory_bytes} bytes; an episode has at most {limits.MAX_EPISODE_MEMBERS})",
+        )
+
+
+NPY_PREFIX_BYTES = 8  # magic and version
+NPY_HEADER_BYTES = 4096  # the array header's text (np.save writes 128 bytes)
+
+
+def _one(size: int) -> range:
+    return range(size, size + 1)
+
+
+def _up_to(bound: int) -> range:
+    return range(bound + 1)
+
+
+# The sizes each array may have, dimension by dimension: T steps, S stages, H x W scene pixels free
+# up to their bounds, the rest fixed.
+SHAPES = {
+    "header": (_up_to(limits.MAX_EPISODE_HEADER_BYTES),),
+    "frames": (_up_to(limits.MAX_EPISODE_STEPS), _one(128), _one(128), _one(3)),
+    "scene_frames": (_up_to(limits.MAX_EPISODE_STEPS), _up_to(limits.MAX_SCENE_SIDE),
+                     _up_to(limits.MAX_SCENE_SIDE), _one(3)),
+    "proprio": (_up_to(limits.MAX_EPISODE_STEPS), _one(8)),
+    "actions": (_up_to(limits.MAX_EPISODE_STEPS), _one(8)),
+    "source": (_up_to(limits.MAX_EPISODE_STEPS),),
+    "feedback": (_up_to(limits.MAX_EPISODE_STEPS),),
+    "stages": (_up_to(limits.MAX_EPISODE_STEPS), _up_to(limits.MAX_STAGES)),
+}
+
+
+def _check_layout(path: Path, archive: zipfile.ZipFile, info: zipfile.ZipInfo, name: str) -> None:
+    """Check one member's .npy header (dtype, shape) against the bounds, and the size the zip
+    declares for it against its shape, inflating no more than the header."""
+    dtype = np.dtype(np.uint8 if name == "header" else DTYPES[name])
+    allowed = SHAPES[name]
+    with archive.open(info) as member:
+        major, _ = np.lib.format.read_magic(member)
+        if major not in (1, 2):
+            raise EpisodeFileError(path, f"damaged or not an episode file ({name} is .npy version {major})")
+        length_bytes = member.read(2 if major == 1 else 4)
+        length = int.from_bytes(length_bytes, "little")
+        if length > NPY_HEADER_BYTES:
+            raise EpisodeFileError(path, f"damaged or not an episode file ({name}'s array header is {length} bytes)")
+        read_header = np.lib.format.read_array_header_1_0 if major == 1 else np.lib.format.read_array_header_2_0
+        shape, _, found = read_header(io.BytesIO(length_bytes + member.read(length)), max_header_size=NPY_HEADER_BYTES)
+    if found.hasobject:
+        raise EpisodeFileError(path, f"damaged or not an episode file ({name} is an array of objects, which "
+                               "only unpickling reads)")
+    if found != dtype:
+        raise EpisodeFileError(path, f"{name} has dtype {found}, expected {dtype}")
+    if len(shape) != len(allowed) or any(n not in r for n, r in zip(shape, allowed)):
+        expected = ", ".join(str(r.start) if len(r) == 1 else f"at most {r[-1]}" for r in allowed)
+        raise EpisodeFileError(
+            path, f"{name} has shape {shape}, expected ({expected}): no task runs more than "
+            f"{limits.MAX_EPISODE_STEPS} steps",
+        )
+    needed = NPY_PREFIX_BYTES + len(length_bytes) + length + int(np.prod(shape)) * dtype.itemsize
+    if info.file_size != needed:
+        raise EpisodeFileError(
+            path, f"damaged or not an episode file ({name} declares {info.file_size} bytes, its "
+            f"shape {shape} needs {needed})",
+        )
+
+
+def _inflate(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
+    """One array whose layout was checked (the zip reader checks its CRC as it inflates it)."""
+    with archive.open(info) as member:
+        return np.lib.format.read_array(member, allow_pickle=False, max_header_size=NPY_HEADER_BYTES)
+
+
 def _parse_header(path: Path, raw: np.ndarray) -> dict:
-    if raw.dtype != np.uint8 or raw.ndim != 1:
-        raise EpisodeFileError(path, "header is not UTF-8 JSON bytes")
+    """The JSON header (its layout, 1-D uint8, was checked before it was read)."""
     try:
         header = json.loads(raw.tobytes().decode())
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise EpisodeFileError(path, f"header is not valid JSON ({exc})") from None
+    except RecursionError:
+        raise EpisodeFileError(path, "header is not valid JSON (it nests deeper than any header)") from None
     if not isinstance(header, dict):
         raise EpisodeFileError(path, "header is not a JSON object")
     schema = header.get("schema")

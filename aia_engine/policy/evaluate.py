@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aia_engine import limits
 from aia_engine.data.seeds import eval_seed
 from aia_engine.errors import AiaError
 from aia_engine.stats import wilson_interval
@@ -119,6 +120,12 @@ def _run_seed(seed: int) -> EpisodeOutcome:
 # -- caller side ---------------------------------------------------------------------------
 
 
+def worker_count(requested: int, episodes: int) -> int:
+    """The worker processes to start: never more than the episodes (an idle worker still costs
+    a physics server and a copy of the policy), nor than ``limits.MAX_WORKERS``."""
+    return max(1, min(requested, episodes, limits.MAX_WORKERS))
+
+
 def evaluate(
     task: str,
     checkpoint: Path | None,
@@ -131,6 +138,9 @@ def evaluate(
     """Evaluate ``checkpoint`` (``None``: the oracle) on ``episodes`` held-out seeds."""
     from aia_engine.tasks.registry import task_class
 
+    if not 1 <= episodes <= limits.MAX_EVAL_EPISODES:
+        raise ValueError(f"episodes must be from 1 to {limits.MAX_EVAL_EPISODES}, got {episodes}")
+    workers = worker_count(workers, episodes)
     seeds = [eval_seed(seed, i) for i in range(episodes)]
     clash = sorted(set(seeds) & set(exclude_seeds))
     if clash:
