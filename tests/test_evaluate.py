@@ -2,8 +2,9 @@
 
 import pytest
 
+from aia_engine import limits
 from aia_engine.data.seeds import eval_seed
-from aia_engine.policy.evaluate import SeedClashError, evaluate
+from aia_engine.policy.evaluate import SeedClashError, evaluate, worker_count
 from aia_engine.stats import mean_interval, wilson_interval
 
 
@@ -38,3 +39,28 @@ def test_mean_interval_uses_t_for_few_seeds():
     mean, lo, hi = mean_interval([0.2, 0.4, 0.6])
     assert mean == pytest.approx(0.4)
     assert hi - mean == pytest.approx(4.303 * 0.2 / 3**0.5)
+
+
+def test_workers_never_exceed_the_episodes_nor_the_bound():
+    assert worker_count(8, 1) == 1
+    assert worker_count(8, 3) == 3
+    assert worker_count(2, 50) == 2
+    assert worker_count(1000, 10_000) == limits.MAX_WORKERS
+    assert worker_count(0, 5) == 1
+
+
+def test_eight_workers_for_one_episode_start_one(monkeypatch):
+    """`aia eval --workers 8` with one episode runs it in this process: no pool is started."""
+    import multiprocessing
+
+    def no_pool(*args, **kwargs):
+        raise AssertionError("a pool of workers was started for one episode")
+
+    monkeypatch.setattr(multiprocessing.context.SpawnContext, "Pool", no_pool)
+    report = evaluate("push_button", None, episodes=1, seed=0, workers=8)
+    assert report.workers == 1 and report.episodes == 1
+
+
+def test_evaluate_refuses_more_episodes_than_the_bound():
+    with pytest.raises(ValueError, match=f"from 1 to {limits.MAX_EVAL_EPISODES}"):
+        evaluate("push_button", None, episodes=limits.MAX_EVAL_EPISODES + 1)

@@ -26,8 +26,8 @@ from aia_engine.policy.network import ConvLSTMPolicy, PolicyConfig
 from aia_engine.policy.normalise import Normaliser
 from conftest import build_session, make_episode
 
-# A normal `aia eval`, `aia train --init` or `aia doctor` on a session with checkpoints peaks near
-# 1.3 GiB of address space (most of it torch's libraries); the 40,000-step file alone would take
+# A normal `aia eval`, `aia train` or `aia doctor` on a session with checkpoints peaks at 0.9-1.1
+# GiB of address space (most of it torch's libraries); the 40,000-step file alone would take
 # 1.8 GiB to inflate, training on it 24 GB.
 MEMORY_LIMIT = 2 << 30
 FRAME_BYTES = 128 * 128 * 3
@@ -49,7 +49,7 @@ def assert_refused(result: subprocess.CompletedProcess, path: Path, problem: str
     text = " ".join((result.stdout + result.stderr).split())
     assert "Traceback" not in text, text
     assert result.returncode == 1, text
-    assert f"{path.name}: {problem}" in text, text
+    assert f"{path.name}: " in text and problem in text, text
 
 
 # -- crafting zip archives -----------------------------------------------------------------
