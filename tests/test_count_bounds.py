@@ -53,7 +53,7 @@ def test_a_count_over_its_bound_is_a_usage_error_naming_the_bound(command, flag,
         with pytest.raises(SystemExit) as exit_:
             parse([*command, flag, str(wrong)])
         assert exit_.value.code == 2
-        assert f"argument {flag}: must be a whole number from 1 to {bound}, got '{wrong}'" in capsys.readouterr().err
+        assert f"argument {flag}: must be a whole number >= 1 and <= {bound}, got '{wrong}'" in capsys.readouterr().err
     monkeypatch.setenv("COLUMNS", "1000")  # argparse wraps help to the terminal, at hyphens too
     with pytest.raises(SystemExit):
         parse([*command, "--help"])
@@ -64,7 +64,7 @@ def test_a_count_over_its_bound_is_a_usage_error_naming_the_bound(command, flag,
 def test_sweep_retries_seeds_and_scaling_runs_are_bounded(capsys):
     parse([*SWEEP, "--retries", "0"])
     for args, message in (
-        ([*SWEEP, "--retries", str(limits.MAX_RETRIES + 1)], f"from 0 to {limits.MAX_RETRIES}"),
+        ([*SWEEP, "--retries", str(limits.MAX_RETRIES + 1)], f">= 0 and <= {limits.MAX_RETRIES}"),
         ([*SWEEP, "--seeds", ",".join(map(str, range(limits.MAX_SWEEP_SEEDS + 1)))],
          f"at most {limits.MAX_SWEEP_SEEDS} seeds, got {limits.MAX_SWEEP_SEEDS + 1}"),
         (["bench", "scaling", "smoke", "--dir", "d", "--runs", f"local:{limits.MAX_WORKERS + 1}"],
@@ -85,6 +85,6 @@ def test_aia_eval_of_a_hundred_billion_episodes_exits_2_naming_the_bound():
     result = subprocess.run([sys.executable, "-m", "aia_engine.cli", *EVAL, "--episodes", "100000000000"],
                             capture_output=True, text=True, preexec_fn=limit_memory, timeout=300)
     assert result.returncode == 2, result.stderr
-    assert (f"argument --episodes: must be a whole number from 1 to {limits.MAX_EVAL_EPISODES}, "
+    assert (f"argument --episodes: must be a whole number >= 1 and <= {limits.MAX_EVAL_EPISODES}, "
             "got '100000000000'") in result.stderr
     assert "Traceback" not in result.stderr

@@ -267,38 +267,47 @@ def header_of(path: Path) -> dict:
     return json.loads(raw[8 : 8 + int.from_bytes(raw[:8], "little")])
 
 
+def with_fields(**fields):
+    """A craft: the aia metadata with ``fields`` replaced."""
+    return lambda path: with_metadata(path, lambda meta: json.dumps({**meta, **fields}))
+
+
+def with_config(**sizes):
+    return lambda path: with_metadata(
+        path, lambda meta: json.dumps({**meta, "config": {**meta["config"], **sizes}})
+    )
+
+
+NESTED = "[" * DEEP + "]" * DEEP
+WIDE = {"channels": [4096] * 3, "embedding": 4096, "hidden": 4096}
 HOSTILE_CHECKPOINTS = {
     "a header that is a JSON list": (lambda p: with_header(p, "[1]"), "its header is not a JSON object"),
     "__metadata__ 5": (lambda p: with_header(p, {**header_of(p), "__metadata__": 5}),
                        "its __metadata__ is not a JSON object"),
-    "aia metadata [1]": (lambda p: with_metadata(p, lambda m: "[1]"), "its aia_checkpoint metadata is not a JSON object"),
+    "aia metadata [1]": (lambda p: with_metadata(p, lambda m: "[1]"),
+                         "its aia_checkpoint metadata is not a JSON object"),
     "aia metadata 1e999": (lambda p: with_metadata(p, lambda m: "1e999"), "1e999 is not a finite number"),
     "aia metadata not text": (lambda p: with_header(p, {**header_of(p), "__metadata__": {"aia_checkpoint": 5}}),
                               "its aia_checkpoint metadata is not text"),
-    "aia metadata nested 200,000 deep": (lambda p: with_metadata(p, lambda m: "[" * DEEP + "]" * DEEP),
+    "aia metadata nested 200,000 deep": (lambda p: with_metadata(p, lambda m: NESTED),
                                          "its aia_checkpoint metadata nests more than"),
-    "header nested 200,000 deep": (lambda p: with_header(p, "[" * DEEP + "]" * DEEP), "its header nests more than"),
-    "info nested 100 deep": (lambda p: with_metadata(p, lambda m: json.dumps({**m, "info": json.loads("[" * 100 + "]" * 100)})),
+    "header nested 200,000 deep": (lambda p: with_header(p, NESTED), "its header nests more than"),
+    "info nested 100 deep": (with_fields(info=json.loads("[" * 100 + "]" * 100)),
                              "its aia_checkpoint metadata nests 33 levels deep"),
-    "config 5": (lambda p: with_metadata(p, lambda m: json.dumps({**m, "config": 5})), "its config is not a JSON object"),
-    "a config of 4096-wide layers": (
-        lambda p: with_metadata(p, lambda m: json.dumps({**m, "config": {**m["config"], "channels": [4096] * 3,
-                                                                          "embedding": 4096, "hidden": 4096}})),
-        "its weights do not fit its config"),
-    "a width of 10**18": (lambda p: with_metadata(p, lambda m: json.dumps({**m, "config": {**m["config"], "hidden": 10**18}})),
+    "config 5": (with_fields(config=5), "its config is not a JSON object"),
+    "a config of 4096-wide layers": (with_config(**WIDE), "its weights do not fit its config"),
+    "a width of 10**18": (with_config(hidden=10**18),
                           "its config's hidden is 1000000000000000000, not a whole number from 1 to 4096"),
     "a 5,000-digit number": (lambda p: with_metadata(p, lambda m: json.dumps(m)[:-1] + ', "x": ' + "9" * 5000 + "}"),
-                             "not an aia checkpoint"),
-    "NaN statistics": (lambda p: with_metadata(p, lambda m: json.dumps({**m, "proprio_norm": {"mean": [0] * 8, "std": ["x"]}})
-                                                  .replace('"x"', "NaN")), "NaN is not a number JSON allows"),
-    "statistics of 3 dimensions": (lambda p: with_metadata(p, lambda m: json.dumps({**m, "action_norm": {"mean": [0] * 3, "std": [1] * 3}})),
+                             "Exceeds the limit (4300 digits) for integer string conversion"),
+    "NaN statistics": (with_fields(proprio_norm={"mean": [0] * 8, "std": [float("nan")] * 8}),
+                       "NaN is not a number JSON allows"),
+    "statistics of 3 dimensions": (with_fields(action_norm={"mean": [0] * 3, "std": [1] * 3}),
                                    "its action_norm does not have 8 dimensions"),
-    "info 5": (lambda p: with_metadata(p, lambda m: json.dumps({**m, "info": 5})), "its info is not a JSON object"),
-    "training seeds 5": (lambda p: with_metadata(p, lambda m: json.dumps({**m, "info": {"training_seeds": 5}})),
-                         "its info's training_seeds are not a list of seeds"),
-    "task [1]": (lambda p: with_metadata(p, lambda m: json.dumps({**m, "info": {"task": [1]}})),
-                 "its info's task is not a name"),
-    "format [[...]]": (lambda p: with_metadata(p, lambda m: json.dumps({**m, "format": [[0] * 10000]})),
+    "info 5": (with_fields(info=5), "its info is not a JSON object"),
+    "training seeds 5": (with_fields(info={"training_seeds": 5}), "its info's training_seeds are not a list of seeds"),
+    "task [1]": (with_fields(info={"task": [1]}), "its info's task is not a name"),
+    "format [[...]]": (with_fields(format=[[0] * 10000]),
                        "checkpoint format [[0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, is not supported"),
     "a header declaring 1 EB": (lambda p: with_length(p, 10**18), "no safetensors header"),
     "a header declaring 17 MiB": (lambda p: with_length(p, 17 << 20, pad=17 << 20),

@@ -48,7 +48,7 @@ def count(upper: int, lowest: int = 1):
         value = _int(text)
         if not lowest <= value <= upper:
             raise argparse.ArgumentTypeError(
-                f"must be a whole number from {lowest} to {upper}, got {text!r}"
+                f"must be a whole number >= {lowest} and <= {upper}, got {text!r}"
             )
         return value
 

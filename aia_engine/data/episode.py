@@ -190,8 +190,11 @@ def _read_arrays(path: Path, frames: bool) -> tuple[dict, dict, np.ndarray | Non
             for name in (*ARRAYS, "scene_frames"):
                 if name in members:
                     _check_layout(path, archive, members[name], name)
-            arrays = {name: _inflate(archive, members[name]) for name in ARRAYS if frames or name != "frames"}
-            scene = _inflate(archive, members["scene_frames"]) if frames and "scene_frames" in members else None
+            arrays = {name: _inflate(archive, members[name])
+                      for name in ARRAYS if frames or name != "frames"}
+            scene = None
+            if frames and "scene_frames" in members:
+                scene = _inflate(archive, members["scene_frames"])
     if not frames:
         arrays["frames"] = np.zeros((len(arrays["actions"]), 128, 128, 3), np.uint8)
     return header, arrays, scene
@@ -216,11 +219,13 @@ def _check_directory(path: Path, f) -> None:
     if at < 0 or at + END_RECORD.size > len(tail):
         return  # no end record: the zip reader refuses the file
     members, directory_bytes = END_RECORD.unpack_from(tail, at)[4:6]
-    if (at >= 20 and tail[at - 20 : at - 16] == ZIP64_LOCATOR) or members > limits.MAX_EPISODE_MEMBERS \
+    zip64 = at >= 20 and tail[at - 20 : at - 16] == ZIP64_LOCATOR
+    if zip64 or members > limits.MAX_EPISODE_MEMBERS \
             or directory_bytes > limits.MAX_EPISODE_MEMBERS * DIRECTORY_ENTRY_BYTES:
         raise EpisodeFileError(
             path, f"damaged or not an episode file (its zip directory declares {members} members in "
-            f"{directory_bytes} bytes; an episode has at most {limits.MAX_EPISODE_MEMBERS})",
+            f"{directory_bytes} bytes{', as ZIP64' if zip64 else ''}; an episode has at most "
+            f"{limits.MAX_EPISODE_MEMBERS})",
         )
 
 
@@ -263,9 +268,13 @@ def _check_layout(path: Path, archive: zipfile.ZipFile, info: zipfile.ZipInfo, n
         length_bytes = member.read(2 if major == 1 else 4)
         length = int.from_bytes(length_bytes, "little")
         if length > NPY_HEADER_BYTES:
-            raise EpisodeFileError(path, f"damaged or not an episode file ({name}'s array header is {length} bytes)")
-        read_header = np.lib.format.read_array_header_1_0 if major == 1 else np.lib.format.read_array_header_2_0
-        shape, _, found = read_header(io.BytesIO(length_bytes + member.read(length)), max_header_size=NPY_HEADER_BYTES)
+            raise EpisodeFileError(
+                path, f"damaged or not an episode file ({name}'s array header is {length} bytes)"
+            )
+        npy = np.lib.format
+        read_header = npy.read_array_header_1_0 if major == 1 else npy.read_array_header_2_0
+        text = io.BytesIO(length_bytes + member.read(length))
+        shape, _, found = read_header(text, max_header_size=NPY_HEADER_BYTES)
     if found.hasobject:
         raise EpisodeFileError(path, f"damaged or not an episode file ({name} is an array of objects, which "
                                "only unpickling reads)")

@@ -129,7 +129,9 @@ def _read_header(raw: bytes) -> dict:
     if n <= 0 or n > len(raw) - 8:
         raise ValueError("no safetensors header")
     if n > limits.MAX_CHECKPOINT_HEADER_BYTES:
-        raise ValueError(f"its header declares {n} bytes, more than the {limits.MAX_CHECKPOINT_HEADER_BYTES} of any checkpoint")
+        raise ValueError(
+            f"its header declares {n} bytes, more than the {limits.MAX_CHECKPOINT_HEADER_BYTES} of any checkpoint"
+        )
     header = _bounded_json(raw[8 : 8 + n], "header")
     if not isinstance(header, dict):
         raise ValueError("its header is not a JSON object")
@@ -161,7 +163,9 @@ def _bounded_json(text: bytes | str, what: str):
     else:
         depth = _depth(value)
     if value is None or depth > limits.MAX_JSON_DEPTH:
-        raise ValueError(f"its {what} nests {depth} levels deep, more than the {limits.MAX_JSON_DEPTH} of any checkpoint")
+        raise ValueError(
+            f"its {what} nests {depth} levels deep, more than the {limits.MAX_JSON_DEPTH} of any checkpoint"
+        )
     return value
 
 
@@ -181,12 +185,11 @@ def _depth(value) -> int:
     deepest, stack = 0, [(value, 1)]
     while stack:
         item, depth = stack.pop()
-        children = item.values() if isinstance(item, dict) else item if isinstance(item, list) else None
-        if children is not None:
+        if isinstance(item, (dict, list)):
             deepest = max(deepest, depth)
             if deepest > limits.MAX_JSON_DEPTH:
                 break
-            stack.extend((child, depth + 1) for child in children)
+            stack.extend((child, depth + 1) for child in (item.values() if isinstance(item, dict) else item))
     return deepest
 
 
@@ -207,7 +210,9 @@ def _policy_config(data) -> PolicyConfig:
         raise ValueError("its config's channels are not 3 numbers")
     for name, value in [*(("channels", c) for c in channels), *sizes.items()]:
         if not (_is_int(value) and 1 <= value <= limits.MAX_NETWORK_WIDTH):
-            raise ValueError(f"its config's {name} is {str(value)[:20]}, not a whole number from 1 to {limits.MAX_NETWORK_WIDTH}")
+            raise ValueError(
+                f"its config's {name} is {str(value)[:20]}, not a whole number from 1 to {limits.MAX_NETWORK_WIDTH}"
+            )
     return PolicyConfig.from_dict(data)
 
 
@@ -223,7 +228,7 @@ def _check_shapes(config: PolicyConfig, tensors: dict) -> None:
 
 
 def _normaliser(data, dim: int, what: str) -> Normaliser:
-    if not (isinstance(data, dict) and isinstance(data.get("mean"), list) and isinstance(data.get("std"), list)):
+    if not (isinstance(data, dict) and all(isinstance(data.get(k), list) for k in ("mean", "std"))):
         raise ValueError(f"its {what} is not an object of mean and std lists")
     norm = Normaliser.from_dict(data)
     if norm.mean.shape != (dim,) or norm.std.shape != (dim,):
