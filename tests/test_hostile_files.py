@@ -34,15 +34,25 @@ FRAME_BYTES = 128 * 128 * 3
 LONG = 40_000  # steps the crafted episode declares
 
 
-def aia(*args: str) -> subprocess.CompletedProcess:
-    """Run the command line in a child process that cannot take more than MEMORY_LIMIT."""
+def limit_memory() -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
 
-    def limit_memory() -> None:
-        resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
 
-    env = {**os.environ, "COLUMNS": "300", "OMP_NUM_THREADS": "1"}
-    return subprocess.run([sys.executable, "-m", "aia_engine.cli", *args], capture_output=True, text=True,
-                          preexec_fn=limit_memory, env=env, timeout=300)
+def aia_side_by_side(*commands: tuple[str, ...]) -> list[subprocess.CompletedProcess]:
+    """Run command lines at once, each in a child process that cannot take more than
+    MEMORY_LIMIT (side by side, as most of each one's time is importing torch)."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    children = [subprocess.Popen([sys.executable, "-m", "aia_engine.cli", *args], stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True, preexec_fn=limit_memory, env=env)
+                for args in commands]
+    try:
+        outputs = [child.communicate(timeout=300) for child in children]
+        return [subprocess.CompletedProcess(args, child.returncode, *output)
+                for args, child, output in zip(commands, children, outputs)]
+    finally:
+        for child in children:
+            child.kill()
+            child.wait()
 
 
 def assert_refused(result: subprocess.CompletedProcess, path: Path, problem: str) -> None:
@@ -217,13 +227,16 @@ def test_aia_train_and_doctor_refuse_a_hostile_episode_within_the_memory_limit(t
     make, problem = HOSTILE_EPISODES[craft]
     episodes = tmp_path / "episodes"
     episodes.mkdir()
-    path = make(episodes / "episode_00000.npz")
-    assert_refused(aia("train", str(episodes), "--out", str(tmp_path / "out.safetensors"), "--epochs", "1"),
-                   path, problem)
-    assert not (tmp_path / "out.safetensors").exists()
+    in_directory = make(episodes / "episode_00000.npz")
     session = build_session(tmp_path / "session")
-    path = make(session / "episodes" / "r01_e00000.npz")
-    assert_refused(aia("doctor", str(session)), path, problem)
+    in_session = make(session / "episodes" / "r01_e00000.npz")
+    train, doctor = aia_side_by_side(
+        ("train", str(episodes), "--out", str(tmp_path / "out.safetensors"), "--epochs", "1"),
+        ("doctor", str(session)),
+    )
+    assert_refused(train, in_directory, problem)
+    assert not (tmp_path / "out.safetensors").exists()
+    assert_refused(doctor, in_session, problem)
 
 
 # -- crafted checkpoints -------------------------------------------------------------------
@@ -343,12 +356,16 @@ def test_a_checkpoint_larger_than_any_is_refused_unread(tmp_path):
 def test_aia_eval_train_init_and_doctor_refuse_a_crafted_checkpoint(tmp_path, craft):
     make, problem = HOSTILE_CHECKPOINTS[craft]
     path = make(sound_checkpoint(tmp_path / "model.safetensors"))
-    assert_refused(aia("eval", str(path), "--task", "push_button", "--episodes", "1"), path, problem)
     episodes = tmp_path / "episodes"
     episodes.mkdir()
     save_episode(make_episode(length=4, scene=False), episodes / "episode_00000.npz")
-    assert_refused(aia("train", str(episodes), "--init", str(path), "--out", str(tmp_path / "out.safetensors"),
-                       "--epochs", "1"), path, problem)
     session = build_session(tmp_path / "session")
-    path = make(session / "checkpoints" / "round_01.safetensors")
-    assert_refused(aia("doctor", str(session)), path, problem)
+    in_session = make(session / "checkpoints" / "round_01.safetensors")
+    results = aia_side_by_side(
+        ("eval", str(path), "--task", "push_button", "--episodes", "1"),
+        ("train", str(episodes), "--init", str(path), "--out", str(tmp_path / "out.safetensors"), "--epochs", "1"),
+        ("doctor", str(session)),
+    )
+    for result, file in zip(results, (path, path, in_session)):
+        assert_refused(result, file, problem)
+    assert not (tmp_path / "out.safetensors").exists()
