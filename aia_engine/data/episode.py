@@ -12,7 +12,9 @@ Layout of ``episode_NNNNN.npz`` (schema 1), T = number of control steps:
     header        (n,)             uint8   UTF-8 JSON: schema, task, seed, success, stage names,
                                            free-form ``info``
 
-Each zip member carries a CRC, so truncation and bit flips are detected on load.
+Each zip member carries a CRC, so truncation and bit flips are detected on load. T is at most
+``limits.MAX_EPISODE_STEPS`` (and S, H, W within their bounds there): the reader checks the zip's
+directory and each array's .npy header before it inflates anything.
 """
 
 from __future__ import annotations
@@ -261,8 +263,9 @@ def _check_layout(path: Path, archive: zipfile.ZipFile, info: zipfile.ZipInfo, n
     declares for it against its shape, inflating no more than the header."""
     dtype = np.dtype(np.uint8 if name == "header" else DTYPES[name])
     allowed = SHAPES[name]
+    npy = np.lib.format
     with archive.open(info) as member:
-        major, _ = np.lib.format.read_magic(member)
+        major, _ = npy.read_magic(member)
         if major not in (1, 2):
             raise EpisodeFileError(path, f"damaged or not an episode file ({name} is .npy version {major})")
         length_bytes = member.read(2 if major == 1 else 4)
@@ -271,7 +274,6 @@ def _check_layout(path: Path, archive: zipfile.ZipFile, info: zipfile.ZipInfo, n
             raise EpisodeFileError(
                 path, f"damaged or not an episode file ({name}'s array header is {length} bytes)"
             )
-        npy = np.lib.format
         read_header = npy.read_array_header_1_0 if major == 1 else npy.read_array_header_2_0
         text = io.BytesIO(length_bytes + member.read(length))
         shape, _, found = read_header(text, max_header_size=NPY_HEADER_BYTES)

@@ -4,7 +4,8 @@ One file, ``*.safetensors``. Its metadata holds ``aia_checkpoint``: JSON with th
 version, the network config, the normalisation statistics, free-form info (task, training
 seeds, losses), so a checkpoint is self-describing and evaluation can keep its seeds disjoint
 from the training seeds, and the SHA-256 of the tensor data (``tensors_sha256``), so a flipped
-bit in the weights is found on load rather than run.
+bit in the weights is found on load rather than run. Loading checks every size, depth and type
+in the header against ``aia_engine.limits`` before it allocates more than the file's own bytes.
 """
 
 from __future__ import annotations
@@ -132,7 +133,7 @@ def _read_header(raw: bytes) -> dict:
         raise ValueError(
             f"its header declares {n} bytes, more than the {limits.MAX_CHECKPOINT_HEADER_BYTES} of any checkpoint"
         )
-    header = _bounded_json(raw[8 : 8 + n], "header")
+    header = _bounded_json(raw[8 : 8 + n].decode(), "header")
     if not isinstance(header, dict):
         raise ValueError("its header is not a JSON object")
     meta = header.get("__metadata__") or {}
@@ -148,7 +149,7 @@ def _read_header(raw: bytes) -> dict:
     return value
 
 
-def _bounded_json(text: bytes | str, what: str):
+def _bounded_json(text: str, what: str):
     """JSON that nests at most ``limits.MAX_JSON_DEPTH`` deep and holds finite numbers only.
 
     The decoder recurses once per level, so a deeper document is refused as soon as the
