@@ -37,23 +37,19 @@ def literal(text: object) -> str:
 # -- argument types ------------------------------------------------------------------------
 
 
-def positive_int(text: str) -> int:
-    value = _int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
-    return value
+def count(upper: int, lowest: int = 1) -> Callable[[str], int]:
+    """An argparse type: a whole number from ``lowest`` to ``upper`` (a bound from
+    ``aia_engine.limits``), so a typo cannot start a run that exhausts the machine."""
 
-
-def count_type(low: int, high: int) -> Callable[[str], int]:
-    """The argparse type of a count from ``low`` to ``high`` (a bound of aia_engine.limits)."""
-
-    def count(text: str) -> int:
+    def parse(text: str) -> int:
         value = _int(text)
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"must be a whole number from {low} to {high}, got {_shown(text)}")
+        if not lowest <= value <= upper:
+            raise argparse.ArgumentTypeError(
+                f"must be a whole number from {lowest} to {upper}, got {_shown(text)}"
+            )
         return value
 
-    return count
+    return parse
 
 
 def _int(text: str) -> int:

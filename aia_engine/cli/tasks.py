@@ -7,7 +7,7 @@ from pathlib import Path
 
 from aia_engine import limits
 from aia_engine.cli.common import (
-    CliError, _all_tasks, console, count_type, err_console, output_dir, seed_int, task_name,
+    CliError, _all_tasks, console, count, err_console, output_dir, seed_int, task_name,
 )
 
 
@@ -151,7 +151,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
     demos = sub.add_parser("demos", help="record oracle demonstrations as episode files")
     demos.add_argument("--task", type=task_name, required=True)
-    demos.add_argument("--n", type=count_type(1, limits.MAX_DEMOS), required=True,
+    demos.add_argument("--n", type=count(limits.MAX_DEMOS), required=True,
                        help=f"number of demonstrations (1-{limits.MAX_DEMOS})")
     demos.add_argument("--seed", type=seed_int, default=0, help="seed of the first episode (then +1 each)")
     demos.add_argument("--out", type=output_dir, required=True, help="directory for episode_NNNNN.npz files")
