@@ -10,12 +10,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from textual import work
+from textual import events, work
 from textual.app import App
 from textual.binding import Binding
+from textual.geometry import Size
+from textual.screen import ModalScreen
 
 from aia_engine.data.locations import sessions_dir as default_sessions_dir
 from aia_engine.errors import AiaError
+from aia_engine.text import visible
 from aia_tui.catalog import load_catalog
 from aia_tui.components.camera import FrameCanvas
 from aia_tui.components.dialogs import EngineDiedScreen, QuitScreen, TooSmallScreen
@@ -41,6 +44,11 @@ from aia_tui.settings import (
 MIN_SIZE = (80, 24)
 
 
+def too_small(size: Size) -> bool:
+    """Below the size every screen's layout is made for."""
+    return size.width < MIN_SIZE[0] or size.height < MIN_SIZE[1]
+
+
 def _engine_client():
     from aia_tui.client import EngineClient  # spawns processes: only needed once a session starts
 
@@ -63,6 +71,7 @@ class AiaApp(App[int]):
         *,
         start: dict | None = None,
         review: Path | bool | None = None,
+        resume: Path | None = None,
         engine_options: dict | None = None,
         sessions_dir: Path | str | None = None,
         graphics: str = "auto",
@@ -74,9 +83,13 @@ class AiaApp(App[int]):
         catalog_loader=load_catalog,
     ) -> None:
         """``start``: the options of a session to start at once (else the start screen opens);
-        ``review``: open the review screen (on a session when given a path)."""
+        ``review``: open the review screen (on a session when given a path); ``resume``: continue
+        that session at once."""
         super().__init__()
-        self.start_options, self.review_target = start, review
+        self.start_options, self.review_target, self.resume_target = start, review, resume
+        self.current_session: str | None = None  # the session being taught, until it finishes
+        self.engine_died = False
+        self.size_checked = False  # on_mount has checked the terminal's size
         self.engine_options = {k: v for k, v in (engine_options or {}).items() if v is not None}
         self.sessions_root = default_sessions_dir(str(sessions_dir) if sessions_dir else None)
         if sessions_dir:
@@ -116,9 +129,12 @@ class AiaApp(App[int]):
             self.push_screen(ReviewScreen(self.review_target if isinstance(self.review_target, Path) else None))
         else:
             self.push_screen(StartScreen(defaults))
-            if self.start_options and self.start_options.get("task") and self.start_options.get("method"):
+            if self.resume_target:
+                self.resume_session(self.resume_target)
+            elif self.start_options and self.start_options.get("task") and self.start_options.get("method"):
                 self.start_session(self.start_options)
         self._check_size()
+        self.size_checked = True
 
     def watch_theme(self, name: str) -> None:
         if self.settings.theme != name:
@@ -130,16 +146,23 @@ class AiaApp(App[int]):
 
     # -- terminal size ---------------------------------------------------------------------------
 
-    def on_resize(self) -> None:
-        self._check_size()
+    def on_resize(self, event: events.Resize) -> None:
+        # This handler runs before Textual's own, which is what updates ``self.size``: the new
+        # size is the event's (checking ``self.size`` here answered for the previous size).
+        # The first one arrives before on_mount has pushed the first screen, which checks then.
+        if self.size_checked:
+            self._check_size(event.size)
 
-    def _check_size(self) -> None:
-        small = self.size.width < MIN_SIZE[0] or self.size.height < MIN_SIZE[1]
-        covered = isinstance(self.screen, TooSmallScreen)
-        if small and not covered:
-            self.push_screen(TooSmallScreen(MIN_SIZE))
-        elif not small and covered:
-            self.pop_screen()
+    def _check_size(self, size: Size | None = None) -> None:
+        size = size or self.size
+        covering = [screen for screen in self.screen_stack if isinstance(screen, TooSmallScreen)]
+        if not too_small(size):
+            if isinstance(self.screen, TooSmallScreen):
+                self.pop_screen()  # one under a dialog goes when the dialog does (on its resume)
+        elif covering and (covering[-1] is self.screen or isinstance(self.screen, ModalScreen)):
+            covering[-1].show(size)  # on top, or under a dialog (which fits any size)
+        else:
+            self.push_screen(TooSmallScreen(MIN_SIZE, size))
 
     # -- graphics -------------------------------------------------------------------------------
 
@@ -173,6 +196,7 @@ class AiaApp(App[int]):
         self._start_engine(options, None)
 
     def resume_session(self, path: Path) -> None:
+        self.current_session = str(path)
         screen = TeachScreen({}, resuming=str(path))
         if isinstance(self.screen, TeachScreen):
             self.switch_screen(screen)
@@ -211,7 +235,7 @@ class AiaApp(App[int]):
         """The engine process ended: after a finished session that is expected; else say so."""
         if screen.finished is not None and screen.failure is None:
             return
-        self.failed = True
+        self.failed = self.engine_died = True
         code = client.returncode
         summary = screen.failure or f"The engine process exited with status {code} in the middle of the session."
         session = screen.session
@@ -224,7 +248,7 @@ class AiaApp(App[int]):
             elif isinstance(self.screen, TeachScreen):
                 self.pop_screen()  # back to the start screen beneath it
 
-        self.push_screen(EngineDiedScreen(summary, client.stderr_tail(), can_resume=bool(session)), chosen)
+        self.push_screen(EngineDiedScreen(summary, client.stderr_tail(), session), chosen)
 
     def _close_client(self) -> None:
         client, self.client = self.client, None
@@ -274,15 +298,39 @@ def _run(app_args: dict, graphics: str, theme: str | None) -> int:
         print(f"aia: {exc}", file=sys.stderr)
         return 2
     try:
-        code = app.run()
+        result = app.run()
     finally:
         if app.client is not None:
             app.client.close()
-    return int(code or 0)
+    # A crash of the app leaves its status in return_code (Textual prints the traceback);
+    # a deliberate exit after a failure gives it as the result.
+    code = int(app.return_code or 0) or int(result or 0)
+    if code:
+        print(farewell(app), file=sys.stderr)
+    return code
 
 
-def run_teach(task=None, method=None, teacher=None, graphics="auto", theme=None, sessions_dir=None, **options) -> int:
-    """`aia teach`: the start screen, or straight into a session when task and method are given.
+def farewell(app: AiaApp) -> str:
+    """What a failed run says last: what stopped, what is kept, and how to carry on."""
+    if app.return_code:
+        what = "AIA Studio stopped because of an error in the app (above)."
+    elif app.engine_died:
+        what = "AIA Studio stopped after the engine did."
+    else:
+        what = "AIA Studio stopped after an error."
+    session = app.current_session
+    if not session:
+        return f"{what} No session was being taught: nothing is lost."
+    shown = visible(session)
+    return (f"{what} Session {shown} keeps everything saved before: its demonstrations, the episodes that "
+            f"ended, its checkpoints and evaluations (only the episode in progress is lost). "
+            f"Carry on with: aia teach --resume {shown}")
+
+
+def run_teach(task=None, method=None, teacher=None, graphics="auto", theme=None, sessions_dir=None, resume=None,
+              **options) -> int:
+    """`aia teach`: the start screen, or straight into a session when task and method are given
+    (or into the stopped session ``resume``).
 
     ``options``: rounds, episodes_per_round, demos, eval_episodes, workers, pretrain_updates,
     finetune_epochs (None means the engine's default). Returns the exit status.
@@ -290,7 +338,8 @@ def run_teach(task=None, method=None, teacher=None, graphics="auto", theme=None,
     start = {k: v for k, v in {"task": task, "method": method, "teacher": teacher or "keyboard"}.items() if v}
     start.update({k: v for k, v in options.items() if k in ("rounds", "episodes_per_round") and v is not None})
     engine = {k: v for k, v in options.items() if k not in ("rounds", "episodes_per_round")}
-    return _run({"start": start, "engine_options": engine, "sessions_dir": sessions_dir}, graphics, theme)
+    return _run({"start": start, "engine_options": engine, "sessions_dir": sessions_dir,
+                 "resume": Path(resume) if resume else None}, graphics, theme)
 
 
 def run_review(session=None, graphics="auto", theme=None, sessions_dir=None) -> int:

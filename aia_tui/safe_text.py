@@ -1,15 +1,25 @@
-"""Untrusted text (session names, task labels, notes, engine output) made safe to display."""
+"""Untrusted text (session names, task labels, notes, engine output) made safe to display.
+
+Both forms escape with the CLI's escaper (``aia_engine.text.visible``), so the app and the
+command line show the same text the same way: terminal controls, bidirectional overrides
+(U+202E) and other invisible format characters appear as escapes (``\\x1b``, ``\\u202e``),
+never raw.
+"""
 
 from __future__ import annotations
 
-import re
+from aia_engine.text import visible
 
-_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+def one_line(text: object) -> str:
+    """A name or label: every control, format and separator character escaped, newlines too,
+    so a name can neither cut a table row nor turn the text after it around."""
+    return visible(text)
 
 
 def plain(text: object) -> str:
-    """``text`` without terminal control characters (newlines and tabs are kept)."""
-    return _CONTROL.sub("\N{REPLACEMENT CHARACTER}", str(text))
+    """A message of one or more lines: as ``one_line``, but its newlines kept."""
+    return "\n".join(visible(line) for line in str(text).split("\n"))
 
 
 def markup_safe(text: object) -> str:

@@ -595,12 +595,12 @@ async def test_untrusted_names_are_shown_literally(root, tmp_path):
         await until(pilot, lambda: isinstance(app.screen, ReviewScreen) and app.screen.sessions)
         await pilot.pause(0.2)
         text = screen_text(app)
-        assert "[bold]x\N{REPLACEMENT CHARACTER}[31m" in text and "[red]task[/r" in text
+        assert "[bold]x\\x1b[31m" in text and "[red]task[/r" in text  # escaped as the CLI shows it
         table = app.screen.query_one("#review-sessions")
         table.move_cursor(row=[s.name for s in app.screen.sessions].index("[bold]x\x1b[31m"))
         await pilot.press("enter")
         await until(pilot, lambda: app.screen.detail is not None)
-        assert "review · [bold]x\N{REPLACEMENT CHARACTER}[31m · [red]task[/red] · aia" in screen_text(app)
+        assert "review · [bold]x\\x1b[31m · [red]task[/red] · aia" in screen_text(app)
 
 
 # -- themes --------------------------------------------------------------------------------------

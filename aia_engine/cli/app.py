@@ -3,23 +3,109 @@
 from __future__ import annotations
 
 import argparse
+import os
+import stat
+import sys
+from pathlib import Path
 
-from aia_engine.cli.common import method_name, positive_int, seed_int, task_name
+from aia_engine.cli.common import CliError, err_console, method_name, positive_int, seed_int, task_name
+from aia_engine.limits import (
+    MAX_DEMOS,
+    MAX_EPISODES_PER_ROUND,
+    MAX_EVAL_EPISODES,
+    MAX_FINETUNE_EPOCHS,
+    MAX_PRETRAIN_UPDATES,
+    MAX_ROUNDS,
+    MAX_WORKERS,
+)
+
+COUNT_LIMITS = {
+    "--rounds": MAX_ROUNDS, "--episodes-per-round": MAX_EPISODES_PER_ROUND, "--demos": MAX_DEMOS,
+    "--eval-episodes": MAX_EVAL_EPISODES, "--workers": MAX_WORKERS, "--pretrain-updates": MAX_PRETRAIN_UPDATES,
+    "--finetune-epochs": MAX_FINETUNE_EPOCHS,
+}
+
+
+def count_up_to(high: int):
+    """An argument type: a whole number from 1 to ``high``."""
+
+    def count(text: str) -> int:
+        if len(text) > 32:  # refused before converting a pasted page of digits
+            raise argparse.ArgumentTypeError(f"must be a whole number from 1 to {high}, got {text[:20]!r}…")
+        value = positive_int(text)
+        if value > high:
+            raise argparse.ArgumentTypeError(f"must be a whole number from 1 to {high}, got {text!r}")
+        return value
+
+    return count
+
+
+def needs_terminal(command: str) -> int | None:
+    """Exit status 2 with a message when stdin or stdout is not a terminal (the app would draw
+    into a pipe for ever); None when both are."""
+    if sys.stdin.isatty() and sys.stdout.isatty():
+        return None
+    which = "standard input" if not sys.stdin.isatty() else "standard output"
+    err_console.print(
+        f"[bold red]error:[/] `aia {command}` is a terminal app, but its {which} is not a terminal. "
+        "Run it in a terminal; without one, `aia sessions` lists sessions and `aia export SESSION` "
+        "writes a session's summary.", highlight=False, soft_wrap=True)
+    return 2
+
+
+def session_directory(text: str) -> Path:
+    """``text`` as an existing session directory, or a CliError naming the path and the fix."""
+    path = Path(text)
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as exc:
+        problem = "no such directory" if isinstance(exc, FileNotFoundError) else exc.strerror or str(exc)
+        raise CliError(f"cannot review {path}: {problem}; `aia sessions` lists the sessions there are") from None
+    if not stat.S_ISDIR(mode):
+        raise CliError(f"cannot review {path}: it is a file, not a session directory; "
+                       "`aia sessions` lists the sessions there are")
+    if not (path / "session.json").exists() and not (path / "journal.jsonl").exists():
+        raise CliError(f"cannot review {path}: it is not a session (it has no session.json); "
+                       "`aia sessions` lists the sessions there are")
+    return path
+
+
+def sessions_directory(text: str | None) -> str | None:
+    """A --sessions-dir to list: it must be a directory (a typo would list nothing, as if fine)."""
+    if text is None:
+        return None
+    try:
+        mode = os.stat(text).st_mode
+    except OSError as exc:
+        problem = "no such directory" if isinstance(exc, FileNotFoundError) else exc.strerror or str(exc)
+        raise CliError(f"--sessions-dir {text}: {problem}") from None
+    if not stat.S_ISDIR(mode):
+        raise CliError(f"--sessions-dir {text}: it is a file, not a directory")
+    return text
 
 
 def cmd_teach(args: argparse.Namespace) -> int:
+    resume = session_directory(args.resume) if args.resume else None
+    refused = needs_terminal("teach")
+    if refused is not None:
+        return refused
     from aia_tui.app import run_teach
 
     options = {k: getattr(args, k) for k in (
         "rounds", "episodes_per_round", "demos", "eval_episodes", "workers", "pretrain_updates", "finetune_epochs", "seed")}
     return run_teach(task=args.task, method=args.method, teacher=args.teacher, graphics=args.graphics,
-                     theme=args.theme, sessions_dir=args.sessions_dir, **options)
+                     theme=args.theme, sessions_dir=args.sessions_dir, resume=resume, **options)
 
 
 def cmd_review(args: argparse.Namespace) -> int:
+    session = session_directory(args.session) if args.session else None
+    sessions_dir = sessions_directory(args.sessions_dir)
+    refused = needs_terminal("review")
+    if refused is not None:
+        return refused
     from aia_tui.app import run_review
 
-    return run_review(args.session, graphics=args.graphics, theme=args.theme, sessions_dir=args.sessions_dir)
+    return run_review(session, graphics=args.graphics, theme=args.theme, sessions_dir=sessions_dir)
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
@@ -28,10 +114,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     teach.add_argument("--task", type=task_name, help="start directly with this task (and --method)")
     teach.add_argument("--method", type=method_name)
     teach.add_argument("--teacher", help="keyboard (you, the default) or a simulated profile")
-    for flag in ("--rounds", "--episodes-per-round", "--demos", "--eval-episodes", "--workers",
-                 "--pretrain-updates", "--finetune-epochs"):
-        teach.add_argument(flag, type=positive_int)
+    for flag, high in COUNT_LIMITS.items():
+        teach.add_argument(flag, type=count_up_to(high), help=f"1 to {high}")
     teach.add_argument("--seed", type=seed_int)
+    teach.add_argument("--resume", metavar="SESSION", help="continue this stopped session at once")
     teach.add_argument("--graphics", default="auto", help="auto | halfblock | sixel | kitty")
     teach.add_argument("--theme", help="a theme from themes/ (default: the one you chose last)")
     teach.add_argument("--sessions-dir", help="where sessions live")

@@ -33,6 +33,27 @@ def _invisible(text: str) -> Segment:
     return Segment(text, _NO_STYLE, ((ControlType.CURSOR_FORWARD, 0),))
 
 
+def place_strips(strips: tuple[Strip, ...], width: int, height: int, style: Style) -> list[Strip]:
+    """``strips`` centred in ``width`` x ``height`` cells, cut to fit where they are larger.
+
+    A picture is encoded for the size its widget had; after the terminal shrinks it can be
+    larger than the widget until the re-encoded one arrives, and must still paint in bounds.
+    """
+    blank = Strip.blank(width, style)
+    lines = [blank] * height
+    if not strips:
+        return lines
+    cols = max(strip.cell_length for strip in strips)
+    left, top = (width - cols) // 2, (height - len(strips)) // 2
+    for y, strip in enumerate(strips):
+        row = top + y
+        if 0 <= row < height:
+            shown = strip.crop(-left, -left + width) if left < 0 else strip
+            padded = Strip.join([Strip.blank(max(left, 0), style), shown])
+            lines[row] = padded.adjust_cell_length(width, style)
+    return lines
+
+
 class FrameCanvas(Widget):
     """Paints the current ``Picture`` centred in its area; encodes off the event loop."""
 
@@ -125,24 +146,24 @@ class FrameCanvas(Widget):
         background = self.rich_style
         blank = Strip.blank(width, background)
         picture = self.picture
-        if picture is None or picture.cols == 0:
+        if picture is not None and picture.strips:
+            lines = place_strips(picture.strips, width, height, background)
+        elif picture is not None and 0 < picture.cols <= width and picture.rows <= height:
+            lines = None
+        else:
+            # No frame yet, or a graphics picture encoded for a larger area than the widget
+            # has now (the terminal shrank): blank until the re-encoded picture arrives.
             lines = [blank] * height
-            if height:
+            if height and (picture is None or picture.cols == 0):
                 text = self.placeholder[:width]
                 lines[height // 2] = Strip([Segment(text.center(width), background)], width)
-            return [line.crop(crop.x, crop.right) for line in lines[crop.y : crop.bottom]]
-        left, top = (width - picture.cols) // 2, (height - picture.rows) // 2
-        if picture is not self._painted:
+        if picture is not None and picture.cols and picture is not self._painted:
             self._painted = picture
             self._painted_at.append(time.monotonic())
-        if picture.strips:
-            lines = [blank] * height
-            pad_left = Strip.blank(left, background)
-            pad_right = Strip.blank(width - left - picture.cols, background)
-            for y, strip in enumerate(picture.strips):
-                lines[top + y] = Strip.join([pad_left, strip, pad_right])
-            return [line.crop(crop.x, crop.right) for line in lines[crop.y : crop.bottom]]
-        return self._pixel_lines(crop, picture, left, top, blank)
+        if lines is None:
+            left, top = (width - picture.cols) // 2, (height - picture.rows) // 2
+            return self._pixel_lines(crop, picture, left, top, blank)
+        return [line.crop(crop.x, crop.right) for line in lines[crop.y : crop.bottom]]
 
     def _pixel_lines(self, crop: Region, picture: Picture, left: int, top: int, blank: Strip) -> list[Strip]:
         """Blank cells, then the graphics sequence drawn over them from the picture's corner

@@ -6,7 +6,7 @@ from rich.table import Table
 from rich.text import Text
 
 from aia_tui.components.scoreboard import percent
-from aia_tui.safe_text import plain
+from aia_tui.safe_text import one_line
 from aia_tui.sessions import RoundSummary
 
 _SPARKS = "▁▂▃▄▅▆▇█"
@@ -52,7 +52,7 @@ def stages_table(rounds: tuple[RoundSummary, ...], stage_names: tuple[str, ...],
     table.add_column("last", justify="right")
     for i, name in enumerate(stage_names):
         values = [r.stage_rates[i] if i < len(r.stage_rates) else None for r in rounds]
-        table.add_row(Text(plain(name)), Text(spark(values), spark_style),
+        table.add_row(Text(one_line(name)), Text(spark(values), spark_style),
                       percent(values[0] if values else None), percent(values[-1] if values else None))
     success = [r.success_rate for r in rounds]
     table.add_row(Text("success", "bold"), Text(spark(success), f"bold {spark_style}"),

@@ -5,10 +5,13 @@ from __future__ import annotations
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
+from textual.geometry import Size
 from textual.screen import ModalScreen
 from textual.widgets import Button, Static
 
-from aia_tui.safe_text import markup_safe
+from aia_tui.safe_text import markup_safe, one_line
+
+TIGHT_WIDTH, TIGHT_HEIGHT = 40, 10  # below this the too-small message drops its frame for room
 
 
 class QuitScreen(ModalScreen[bool]):
@@ -50,16 +53,20 @@ class EngineDiedScreen(ModalScreen[str]):
         Binding("ctrl+q", "choose('quit')", "Quit"),
     ]
 
-    def __init__(self, summary: str, stderr_tail: str, can_resume: bool) -> None:
+    def __init__(self, summary: str, stderr_tail: str, session: str | None) -> None:
         super().__init__()
-        self.summary, self.stderr_tail, self.can_resume = summary, stderr_tail, can_resume
+        self.summary, self.stderr_tail, self.session = summary, stderr_tail, session
+        self.can_resume = bool(session)
 
     def compose(self) -> ComposeResult:
         with Vertical(id="dialog", classes="dialog -error"):
             yield Static("[b]The engine stopped[/b]", classes="dialog-title")
             yield Static(markup_safe(self.summary))
             yield Static(markup_safe(self.stderr_tail or "(it printed nothing)"), id="engine-tail")
-            yield Static("Everything saved so far is kept: resuming carries on from the last saved episode.")
+            kept = "Everything saved so far is kept: resuming carries on from the last saved episode."
+            if self.session:
+                kept += f" Later: aia teach --resume {one_line(self.session)}"
+            yield Static(markup_safe(kept))
             with Horizontal(classes="dialog-buttons"):
                 if self.can_resume:
                     yield Button("Resume (r)", variant="primary", id="resume")
@@ -75,24 +82,39 @@ class EngineDiedScreen(ModalScreen[str]):
 
 
 class TooSmallScreen(ModalScreen[None]):
-    """Covers everything while the terminal is below the size the layout needs."""
+    """Covers everything while the terminal is below the size the layout needs.
 
-    BINDINGS = [Binding("ctrl+q", "app.quit", "Quit", show=False)]
+    The app tells it each new size (``show``); its message wraps to whatever room there is.
+    ctrl+q is the app's own binding (quit, asking first).
+    """
 
-    def __init__(self, need: tuple[int, int]) -> None:
+    def __init__(self, need: tuple[int, int], size: Size) -> None:
         super().__init__()
-        self.need = need
+        self.need, self.terminal = need, size
 
     def compose(self) -> ComposeResult:
-        yield Static(id="too-small")
+        yield Static(self._message(), id="too-small")
 
     def on_mount(self) -> None:
-        self.on_resize()
+        self.show(self.terminal)
 
-    def on_resize(self) -> None:
-        width, height = self.app.size
+    def on_screen_resume(self) -> None:
+        """Back on top after a dialog that covered it: the terminal may have grown meanwhile."""
+        if self.app.size.width >= self.need[0] and self.app.size.height >= self.need[1]:
+            self.dismiss()
+        else:
+            self.show(self.app.size)
+
+    def show(self, size: Size) -> None:
+        self.terminal = size
+        message = self.query_one("#too-small", Static)
+        message.set_class(size.width < TIGHT_WIDTH or size.height < TIGHT_HEIGHT, "-tight")
+        message.update(self._message())
+
+    def _message(self) -> str:
+        width, height = self.terminal
         need_w, need_h = self.need
-        self.query_one("#too-small", Static).update(
-            f"The terminal is {width}×{height}; AIA Studio needs at least {need_w}×{need_h}.\n"
-            "Enlarge the window (or make the font smaller). ctrl+q quits."
-        )
+        if width < TIGHT_WIDTH or height < TIGHT_HEIGHT:
+            return f"{width}×{height} is too small; AIA Studio needs {need_w}×{need_h}. ctrl+q quits."
+        return (f"The terminal is {width}×{height}; AIA Studio needs at least {need_w}×{need_h}. "
+                "Enlarge the window (or make the font smaller). ctrl+q quits.")

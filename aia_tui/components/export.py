@@ -12,8 +12,9 @@ from textual.screen import ModalScreen
 from textual.widgets import Button, Input, Label, Select, Static
 
 from aia_engine.errors import AiaError
+from aia_tui.components.fields import OrderedInput
 from aia_tui.messages import ExportFailed, ExportFinished
-from aia_tui.safe_text import markup_safe, plain
+from aia_tui.safe_text import markup_safe, one_line
 
 FORMATS = (("Markdown", "md"), ("HTML with charts", "html"), ("JSON", "json"), ("CSV, one row per round", "csv"))
 
@@ -28,11 +29,11 @@ class ExportScreen(ModalScreen[None]):
     def compose(self) -> ComposeResult:
         with Vertical(id="dialog", classes="dialog") as box:
             box.border_title = "Export"
-            yield Static(f"[b]Export[/b] {markup_safe(self.session.name)}", classes="dialog-title")
+            yield Static(f"[b]Export[/b] {markup_safe(one_line(self.session.name))}", classes="dialog-title")
             yield Label("Format")
             yield Select(FORMATS, value="md", allow_blank=False, id="export-format", compact=True)
             yield Label("Write to (empty: the session's export/ folder)")
-            yield Input(placeholder=str(self.session / "export" / "summary.md"), id="export-path", compact=True)
+            yield OrderedInput(placeholder=str(self.session / "export" / "summary.md"), id="export-path", compact=True)
             yield Static("", id="export-result")
             with Horizontal(classes="dialog-buttons"):
                 yield Button("Export (ctrl+e)", variant="primary", id="export")
@@ -66,8 +67,8 @@ class ExportScreen(ModalScreen[None]):
             self.post_message(ExportFailed(str(exc)))
 
     def on_export_finished(self, message: ExportFinished) -> None:
-        self.query_one("#export-result", Static).update(f"[b]written:[/b] {markup_safe(message.path)}")
-        self.notify(plain(f"exported to {message.path}"), markup=False)
+        self.query_one("#export-result", Static).update(f"[b]written:[/b] {markup_safe(one_line(message.path))}")
+        self.notify(f"exported to {one_line(message.path)}", markup=False)
 
     def on_export_failed(self, message: ExportFailed) -> None:
         self.query_one("#export-result", Static).update(f"[b]export failed:[/b] {markup_safe(message.text)}")

@@ -28,7 +28,7 @@ from aia_tui.messages import (
     SessionReadFailed,
     SessionsListed,
 )
-from aia_tui.safe_text import markup_safe, plain
+from aia_tui.safe_text import markup_safe, one_line, plain
 from aia_tui.sessions import (
     CONTROL_KINDS,
     DEMO,
@@ -97,9 +97,9 @@ class PlaybackPane(Vertical, can_focus=True):
         if playback.scene_frames is not None:
             self.query_one("#review-scene", CameraView).canvas.show(playback.scene_frames[t], key=(self.label, "scene", t))
         self.query_one("#playback-timeline", ControlTimeline).cursor = t
-        reached = [markup_safe(n) for n, s in zip(playback.stage_names, playback.stages[t]) if s]
+        reached = [markup_safe(one_line(n)) for n, s in zip(playback.stage_names, playback.stages[t]) if s]
         self.query_one("#playback-info", Static).update(
-            f"[b]{markup_safe(self.label)}[/b] · step {t + 1}/{playback.length} · {playback.controls[t]} · "
+            f"[b]{markup_safe(one_line(self.label))}[/b] · step {t + 1}/{playback.length} · {playback.controls[t]} · "
             f"{'success' if playback.success else 'no success'}\nstages reached: {', '.join(reached) or 'none'}"
         )
 
@@ -190,11 +190,11 @@ class ReviewScreen(Screen):
         table.clear()
         for s in self.sessions:
             rounds = f"{s.rounds_done}/{s.rounds}" if not s.problem else ""
-            table.add_row(Text(plain(s.created[5:16].replace("T", " "))), Text(plain(s.name)), Text(plain(s.task)),
-                          Text(plain(s.method)), rounds, percent(s.best_success) if not s.problem else "",
+            table.add_row(Text(one_line(s.created[5:16].replace("T", " "))), Text(one_line(s.name)), Text(one_line(s.task)),
+                          Text(one_line(s.method)), rounds, percent(s.best_success) if not s.problem else "",
                           session_status(s), key=str(s.path))
         if not self.sessions:
-            table.add_row("", Text(f"no sessions in {plain(self.app.sessions_root)}"), "", "", "", "", "")
+            table.add_row("", Text(f"no sessions in {one_line(self.app.sessions_root)}"), "", "", "", "", "")
 
     @on(DataTable.RowHighlighted, "#review-sessions")
     def _session_highlighted(self, event: DataTable.RowHighlighted) -> None:
@@ -202,11 +202,11 @@ class ReviewScreen(Screen):
         if event.cursor_row >= len(self.sessions):
             return
         s = self.sessions[event.cursor_row]
-        detail = f"[b]{markup_safe(s.path)}[/b]\n"
+        detail = f"[b]{markup_safe(one_line(s.path))}[/b]\n"
         if s.problem:
             detail += f"damaged: {markup_safe(s.problem)}"
         else:
-            detail += f"teacher {markup_safe(s.teacher)} · {s.rounds_done}/{s.rounds} rounds · enter: open"
+            detail += f"teacher {markup_safe(one_line(s.teacher))} · {s.rounds_done}/{s.rounds} rounds · enter: open"
         self.query_one("#session-detail", Static).update(detail)
 
     @on(DataTable.RowSelected, "#review-sessions")
@@ -214,7 +214,7 @@ class ReviewScreen(Screen):
         if event.cursor_row < len(self.sessions):
             summary = self.sessions[event.cursor_row]
             if summary.problem:
-                self.notify(plain(f"{summary.name}: {summary.problem}"), title="damaged session", severity="error",
+                self.notify(f"{one_line(summary.name)}: {plain(summary.problem)}", title="damaged session", severity="error",
                             markup=False)
             else:
                 self.open_session(summary.path)
@@ -244,8 +244,8 @@ class ReviewScreen(Screen):
         self.detail = detail = message.detail
         s = detail.summary
         self.query_one("#review-title", Static).update(
-            f"[b]AIA Studio[/b] · review · {markup_safe(s.name)} · {markup_safe(s.task)} · {markup_safe(s.method)}"
-            f" · teacher {markup_safe(s.teacher)}"
+            f"[b]AIA Studio[/b] · review · {markup_safe(one_line(s.name))} · {markup_safe(one_line(s.task))} · "
+            f"{markup_safe(one_line(s.method))} · teacher {markup_safe(one_line(s.teacher))}"
         )
         variables = self.app.theme_variables
         chart = Group(

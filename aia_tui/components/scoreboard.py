@@ -7,7 +7,7 @@ from rich.table import Table
 from rich.text import Text
 from textual.widget import Widget
 
-from aia_tui.safe_text import plain
+from aia_tui.safe_text import one_line
 
 _ROUND_COLUMN = 6  # "R12 " plus padding
 
@@ -26,7 +26,7 @@ class StageScoreboard(Widget):
         self.rounds: dict[int, tuple[float | None, tuple[float, ...]]] = {}
 
     def set_stage_names(self, names) -> None:
-        self.stage_names = tuple(plain(n) for n in names)
+        self.stage_names = tuple(one_line(n) for n in names)
         self.refresh(layout=True)
 
     def set_episode(self, stages: list[bool] | None) -> None:

@@ -10,12 +10,14 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Grid, Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Button, DataTable, Footer, Input, Label, Select, Static
+from textual.widgets import Button, DataTable, Footer, Label, Select, Static
 
 from aia_engine.data.session import SessionSpec
+from aia_engine.limits import MAX_EPISODES_PER_ROUND, MAX_ROUNDS
 from aia_tui.catalog import CatalogError
+from aia_tui.components.fields import CountField
 from aia_tui.messages import CatalogFailed, CatalogLoaded, SessionsListed
-from aia_tui.safe_text import markup_safe, plain
+from aia_tui.safe_text import markup_safe, one_line, plain
 from aia_tui.sessions import SessionSummary, list_sessions
 
 KEYBOARD = "keyboard"
@@ -65,10 +67,11 @@ class StartScreen(Screen):
                                  allow_blank=False, compact=True)
                     yield Label("Rounds")
                     rounds = self.defaults.get("rounds", SessionSpec.rounds)
-                    yield Input(str(rounds), id="rounds", type="integer", compact=True)
+                    yield CountField(rounds, MAX_ROUNDS, "rounds", id="rounds", compact=True)
                     yield Label("Episodes/round")
                     episodes = self.defaults.get("episodes_per_round", SessionSpec.episodes_per_round)
-                    yield Input(str(episodes), id="episodes", type="integer", compact=True)
+                    yield CountField(episodes, MAX_EPISODES_PER_ROUND, "episodes per round", id="episodes",
+                                     compact=True)
                 yield Static("", id="task-info")
                 yield Static("", id="start-problem")
                 yield Button("Start (ctrl+s)", id="start", variant="primary", compact=True)
@@ -102,15 +105,15 @@ class StartScreen(Screen):
     def on_catalog_loaded(self, message: CatalogLoaded) -> None:
         self.catalog = catalog = message.catalog
         tasks = self.query_one("#task", Select)
-        tasks.set_options([(plain(name), name) for name in catalog.tasks])
+        tasks.set_options([(one_line(name), name) for name in catalog.tasks])
         methods = self.query_one("#method", Select)
-        methods.set_options([(plain(name), name) for name in catalog.methods])
+        methods.set_options([(one_line(name), name) for name in catalog.methods])
         for select, value, valid in ((tasks, self.defaults.get("task"), catalog.tasks),
                                      (methods, self.defaults.get("method", "aia"), catalog.methods)):
             if valid:
                 select.value = value if value in valid else next(iter(valid))
         teacher = self.query_one("#teacher", Select)
-        teacher.set_options([("you (keyboard)", KEYBOARD)] + [(f"scripted: {plain(p)}", p) for p in catalog.profiles])
+        teacher.set_options([("you (keyboard)", KEYBOARD)] + [(f"scripted: {one_line(p)}", p) for p in catalog.profiles])
         teacher.value = self.defaults.get("teacher") if self.defaults.get("teacher") in catalog.profiles else KEYBOARD
         self._describe()
 
@@ -126,7 +129,7 @@ class StartScreen(Screen):
         table = self.query_one("#sessions", DataTable)
         table.clear()
         for s in self.sessions:
-            table.add_row(Text(plain(s.name)), session_status(s), Text(plain(s.task)), Text(plain(s.method)),
+            table.add_row(Text(one_line(s.name)), session_status(s), Text(one_line(s.task)), Text(one_line(s.method)),
                           key=str(s.path))
         if not self.sessions:
             table.add_row(Text("no sessions yet"), "", "", "")
@@ -146,9 +149,9 @@ class StartScreen(Screen):
         if task in self.catalog.tasks:
             info = self.catalog.tasks[task]
             lines.append(markup_safe(info["description"]))
-            lines.append("stages: " + " → ".join(markup_safe(s) for s in info["stages"]))
+            lines.append("stages: " + " → ".join(markup_safe(one_line(s)) for s in info["stages"]))
         if method in self.catalog.methods:
-            lines.append(f"[b]{markup_safe(method)}[/b]: {markup_safe(self.catalog.methods[method])}")
+            lines.append(f"[b]{markup_safe(one_line(method))}[/b]: {markup_safe(self.catalog.methods[method])}")
         teacher = self.query_one("#teacher", Select).value
         if teacher in self.catalog.profiles:
             lines.append(f"teacher: {markup_safe(self.catalog.profiles[teacher])}")
@@ -161,12 +164,12 @@ class StartScreen(Screen):
             return None
         numbers = {}
         for field, name in (("#rounds", "rounds"), ("#episodes", "episodes_per_round")):
-            text = self.query_one(field, Input).value.strip()
-            if not text.isdigit() or int(text) < 1:
-                self.notify(f"{name.replace('_', ' ')} must be a whole number of at least 1", severity="error")
-                self.query_one(field, Input).focus()
+            count = self.query_one(field, CountField)
+            if count.count is None:
+                self.notify(count.rule, severity="error", markup=False)
+                count.focus()
                 return None
-            numbers[name] = int(text)
+            numbers[name] = count.count
         return {"task": task, "method": method, "teacher": self.query_one("#teacher", Select).value, **numbers}
 
     def _selected(self) -> SessionSummary | None:
@@ -188,9 +191,9 @@ class StartScreen(Screen):
         if summary is None:
             self.notify("Select a session to resume.", severity="warning")
         elif summary.problem:
-            self.notify(f"{plain(summary.name)} is damaged: {plain(summary.problem)}", severity="error", markup=False)
+            self.notify(f"{one_line(summary.name)} is damaged: {plain(summary.problem)}", severity="error", markup=False)
         elif summary.finished:
-            self.notify(f"{plain(summary.name)} is finished; open it in review (e).", severity="warning", markup=False)
+            self.notify(f"{one_line(summary.name)} is finished; open it in review (e).", severity="warning", markup=False)
         else:
             self.app.resume_session(Path(summary.path))
 

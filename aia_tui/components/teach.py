@@ -29,7 +29,7 @@ from aia_tui.components.progress import RoundProgress
 from aia_tui.components.scoreboard import StageScoreboard, percent
 from aia_tui.components.timeline import ControlTimeline
 from aia_tui.messages import SessionRead
-from aia_tui.safe_text import markup_safe, plain
+from aia_tui.safe_text import markup_safe, one_line, plain
 from aia_tui.sessions import SessionReadError, control_kind, read_session
 
 POLL_HZ = 30
@@ -157,11 +157,12 @@ class TeachScreen(Screen):
     def _on_hello(self, m: dict) -> None:
         self.hello = m
         self.session = m.get("session", self.session)
-        session = plain(str(self.session or "").rstrip("/").rsplit("/", 1)[-1])
-        teacher = "you (keyboard)" if m.get("interactive") else f"scripted {plain(m.get('teacher', '?'))}"
+        self.app.current_session = self.session
+        session = one_line(str(self.session or "").rstrip("/").rsplit("/", 1)[-1])
+        teacher = "you (keyboard)" if m.get("interactive") else f"scripted {one_line(m.get('teacher', '?'))}"
         self.query_one("#teach-title", Static).update(
-            f"[b]AIA Studio[/b] · {markup_safe(session)} · {markup_safe(m.get('task', '?'))} · "
-            f"{markup_safe(m.get('method', '?'))} · teacher {markup_safe(teacher)}"
+            f"[b]AIA Studio[/b] · {markup_safe(session)} · {markup_safe(one_line(m.get('task', '?')))} · "
+            f"{markup_safe(one_line(m.get('method', '?')))} · teacher {markup_safe(teacher)}"
         )
         self.query_one(StageScoreboard).set_stage_names(m.get("stage_names", ()))
         self.query_one(RoundProgress).configure(int(m.get("rounds", 0)), int(m.get("episodes_per_round", 0)))
@@ -268,6 +269,7 @@ class TeachScreen(Screen):
         self.finished = m
         self.session = m.get("session", self.session)
         complete = m.get("complete", True)
+        self.app.current_session = None if complete else self.session
         text = "session finished" if complete else f"session stopped ({plain(m.get('reason', ''))})"
         self._log(f"{text} · o: review it · ctrl+q: quit")
         self.notify(f"{text}. Press o to review it.", markup=False)
