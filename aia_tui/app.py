@@ -297,8 +297,14 @@ def _run(app_args: dict, graphics: str, theme: str | None) -> int:
     except AiaError as exc:
         print(f"aia: {exc}", file=sys.stderr)
         return 2
+    return run_app(app)
+
+
+def run_app(app: AiaApp, **run_options) -> int:
+    """Run ``app`` (``run_options`` go to ``App.run``), stop its engine, and return the exit
+    status; a failed run ends with what is kept and how to carry on, on stderr."""
     try:
-        result = app.run()
+        result = app.run(**run_options)
     finally:
         if app.client is not None:
             app.client.close()

@@ -20,6 +20,7 @@ from aia_tui.components.charts import rounds_table, stages_table
 from aia_tui.components.export import ExportScreen
 from aia_tui.components.scoreboard import percent
 from aia_tui.components.start import session_status
+from aia_tui.components.tables import FittedTable
 from aia_tui.components.timeline import ControlTimeline, timeline_text
 from aia_tui.messages import (
     PlaybackFailed,
@@ -43,6 +44,11 @@ from aia_tui.sessions import (
 )
 
 TIMELINE_CELLS = 32
+# (label, width wanted, least width): narrower terminals shrink the columns with most to spare
+SESSION_COLUMNS = (("date", 11, 5), ("session", 20, 8), ("task", 13, 6), ("method", 8, 4), ("rounds", 6, 6),
+                   ("best", 5, 5), ("state", 22, 10))
+EPISODE_COLUMNS = (("episode", 8, 6), ("outcome", 10, 7), ("steps", 5, 5), ("take-overs", 10, 5), ("N_cor", 5, 5),
+                   ("control timeline", TIMELINE_CELLS, 12))
 PLAY_HZ = 20
 
 
@@ -146,26 +152,19 @@ class ReviewScreen(Screen):
         yield Static("[b]AIA Studio[/b] · review", id="review-title")
         with TabbedContent(id="review-tabs", initial="sessions"):
             with TabPane("Sessions", id="sessions"):
-                yield DataTable(id="review-sessions", cursor_type="row", zebra_stripes=True)
+                yield FittedTable(SESSION_COLUMNS, id="review-sessions", cursor_type="row", zebra_stripes=True)
                 yield Static("", id="session-detail")
             with TabPane("Rounds", id="rounds"):
                 with VerticalScroll():
                     yield Static("choose a session first", id="rounds-chart")
             with TabPane("Episodes", id="episodes"):
-                yield DataTable(id="review-episodes", cursor_type="row", zebra_stripes=True)
+                yield FittedTable(EPISODE_COLUMNS, id="review-episodes", cursor_type="row", zebra_stripes=True)
             with TabPane("Playback", id="playback"):
                 yield PlaybackPane(id="playback-pane")
         yield Footer()
 
     def on_mount(self) -> None:
         sessions = self.query_one("#review-sessions", DataTable)
-        for label, width in (("date", 11), ("session", 20), ("task", 13), ("method", 8), ("rounds", 6),
-                             ("best", 5), ("state", 22)):
-            sessions.add_column(label, width=width)
-        episodes = self.query_one("#review-episodes", DataTable)
-        for label, width in (("episode", 8), ("outcome", 10), ("steps", 5), ("take-overs", 10), ("N_cor", 5),
-                             ("control timeline", TIMELINE_CELLS)):
-            episodes.add_column(label, width=width)
         self.action_refresh()
         if self.initial is None:
             sessions.focus()
@@ -185,16 +184,13 @@ class ReviewScreen(Screen):
         self.post_message(SessionsListed(list_sessions(self.app.sessions_root)))
 
     def on_sessions_listed(self, message: SessionsListed) -> None:
-        self.sessions = message.sessions
-        table = self.query_one("#review-sessions", DataTable)
-        table.clear()
-        for s in self.sessions:
-            rounds = f"{s.rounds_done}/{s.rounds}" if not s.problem else ""
-            table.add_row(Text(one_line(s.created[5:16].replace("T", " "))), Text(one_line(s.name)), Text(one_line(s.task)),
-                          Text(one_line(s.method)), rounds, percent(s.best_success) if not s.problem else "",
-                          session_status(s), key=str(s.path))
-        if not self.sessions:
-            table.add_row("", Text(f"no sessions in {one_line(self.app.sessions_root)}"), "", "", "", "", "")
+        self.sessions = sessions = message.sessions
+        empty = [(("", Text(f"no sessions in {one_line(self.app.sessions_root)}"), "", "", "", "", ""), None)]
+        self.query_one("#review-sessions", FittedTable).show(lambda widths: [
+            ((Text(one_line(s.created[5:16].replace("T", " "))), Text(one_line(s.name)), Text(one_line(s.task)),
+              Text(one_line(s.method)), f"{s.rounds_done}/{s.rounds}" if not s.problem else "",
+              percent(s.best_success) if not s.problem else "", session_status(s)), str(s.path))
+            for s in sessions] or empty)
 
     @on(DataTable.RowHighlighted, "#review-sessions")
     def _session_highlighted(self, event: DataTable.RowHighlighted) -> None:
@@ -257,15 +253,18 @@ class ReviewScreen(Screen):
         ) if detail.rounds else Text("no evaluated rounds yet")
         self.query_one("#rounds-chart", Static).update(chart)
         colours = {kind: variables.get(f"control-{kind}", "") for kind in CONTROL_KINDS}
-        table = self.query_one("#review-episodes", DataTable)
-        table.clear()
-        for e in detail.episodes:
-            timeline = message.timelines.get((e.round, e.index), [])
-            cell = Text(f"damaged: {plain(timeline)}", "bold red") if isinstance(timeline, str) else \
-                timeline_text(timeline, TIMELINE_CELLS, colours)
-            outcome = "demo" if e.round == 0 else ("success" if e.success else "no success")
-            table.add_row(e.label, outcome, str(e.length), str(e.interventions) if e.round else "",
-                          str(e.n_cor) if e.round else "", cell, key=f"{e.round}:{e.index}")
+        timelines = message.timelines
+
+        def rows(widths: list[int]):
+            for e in detail.episodes:
+                timeline = timelines.get((e.round, e.index), [])
+                cell = Text(f"damaged: {plain(timeline)}", "bold red") if isinstance(timeline, str) else \
+                    timeline_text(timeline, widths[-1], colours)
+                outcome = "demo" if e.round == 0 else ("success" if e.success else "no success")
+                yield ((one_line(e.label), outcome, str(e.length), str(e.interventions) if e.round else "",
+                        str(e.n_cor) if e.round else "", cell), f"{e.round}:{e.index}")
+
+        self.query_one("#review-episodes", FittedTable).show(lambda widths: list(rows(widths)))
         self.query_one(TabbedContent).active = "rounds"
 
     # -- episodes -------------------------------------------------------------------------------

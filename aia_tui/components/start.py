@@ -16,11 +16,13 @@ from aia_engine.data.session import SessionSpec
 from aia_engine.limits import MAX_EPISODES_PER_ROUND, MAX_ROUNDS
 from aia_tui.catalog import CatalogError
 from aia_tui.components.fields import CountField
+from aia_tui.components.tables import FittedTable
 from aia_tui.messages import CatalogFailed, CatalogLoaded, SessionsListed
 from aia_tui.safe_text import markup_safe, one_line, plain
 from aia_tui.sessions import SessionSummary, list_sessions
 
 KEYBOARD = "keyboard"
+SESSION_COLUMNS = (("session", 20, 8), ("state", 16, 8), ("task", 13, 6), ("method", 8, 4))
 
 
 def session_status(summary: SessionSummary) -> Text:
@@ -77,16 +79,13 @@ class StartScreen(Screen):
                 yield Button("Start (ctrl+s)", id="start", variant="primary", compact=True)
             with Vertical(id="sessions-box") as box:
                 box.border_title = "Sessions"
-                yield DataTable(id="sessions", cursor_type="row", zebra_stripes=True)
+                yield FittedTable(SESSION_COLUMNS, id="sessions", cursor_type="row", zebra_stripes=True)
                 with Horizontal(id="session-buttons"):
                     yield Button("Resume (r)", id="resume", compact=True)
                     yield Button("Review (e)", id="review", compact=True)
         yield Footer()
 
     def on_mount(self) -> None:
-        table = self.query_one("#sessions", DataTable)
-        for label, width in (("session", 20), ("state", 16), ("task", 13), ("method", 8)):
-            table.add_column(label, width=width)
         self.load_catalog()
         self.action_refresh()
 
@@ -125,14 +124,10 @@ class StartScreen(Screen):
         self.post_message(SessionsListed(list_sessions(self.app.sessions_root)))
 
     def on_sessions_listed(self, message: SessionsListed) -> None:
-        self.sessions = message.sessions
-        table = self.query_one("#sessions", DataTable)
-        table.clear()
-        for s in self.sessions:
-            table.add_row(Text(one_line(s.name)), session_status(s), Text(one_line(s.task)), Text(one_line(s.method)),
-                          key=str(s.path))
-        if not self.sessions:
-            table.add_row(Text("no sessions yet"), "", "", "")
+        self.sessions = sessions = message.sessions
+        self.query_one("#sessions", FittedTable).show(lambda widths: [
+            ((Text(one_line(s.name)), session_status(s), Text(one_line(s.task)), Text(one_line(s.method))), str(s.path))
+            for s in sessions] or [((Text("no sessions yet"), "", "", ""), None)])
 
     def report(self, problem: str) -> None:
         """Why the last start failed, kept in view until the next start."""
