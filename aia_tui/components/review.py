@@ -45,7 +45,7 @@ from aia_tui.sessions import (
 
 TIMELINE_CELLS = 32
 # (label, width wanted, least width): narrower terminals shrink the columns with most to spare
-SESSION_COLUMNS = (("date", 11, 5), ("session", 20, 8), ("task", 13, 6), ("method", 8, 4), ("rounds", 6, 6),
+SESSION_COLUMNS = (("date", 11, 11), ("session", 20, 8), ("task", 13, 6), ("method", 8, 4), ("rounds", 6, 6),
                    ("best", 5, 5), ("state", 22, 10))
 EPISODE_COLUMNS = (("episode", 8, 6), ("outcome", 10, 7), ("steps", 5, 5), ("take-overs", 10, 5), ("N_cor", 5, 5),
                    ("control timeline", TIMELINE_CELLS, 12))

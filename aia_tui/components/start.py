@@ -22,7 +22,7 @@ from aia_tui.safe_text import markup_safe, one_line, plain
 from aia_tui.sessions import SessionSummary, list_sessions
 
 KEYBOARD = "keyboard"
-SESSION_COLUMNS = (("session", 20, 8), ("state", 16, 8), ("task", 13, 6), ("method", 8, 4))
+SESSION_COLUMNS = (("session", 20, 10), ("state", 16, 14), ("task", 13, 6), ("method", 8, 4))
 
 
 def session_status(summary: SessionSummary) -> Text:
