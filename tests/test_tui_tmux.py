@@ -1,0 +1,120 @@
+"""The app in a real terminal (tmux): resized during playback, and keys that arrive in one read.
+
+Each check polls the pane for what it expects within a generous bound; nothing is timed."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from tui_fakes import make_session  # noqa: E402
+
+pytestmark = pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed (apt-get install -y tmux)")
+ROOT = Path(__file__).parents[1]
+
+
+class Pane:
+    """One tmux session running ``code`` (Python) in a terminal of ``size``."""
+
+    def __init__(self, tmp_path: Path, code: str, size: tuple[int, int]) -> None:
+        self.name = f"aia-test-{time.monotonic_ns()}"
+        env = f"XDG_CONFIG_HOME={tmp_path} TERM=xterm-256color COLORTERM=truecolor"
+        # COLUMNS/LINES from pytest's environment would override the pane's real size
+        command = f"cd {ROOT} && env -u COLUMNS -u LINES {env} {sys.executable} -c \"{code}\"; echo EXIT=$?; sleep 30"
+        self.tmux("new-session", "-d", "-s", self.name, "-x", str(size[0]), "-y", str(size[1]), command)
+
+    def tmux(self, *args: str) -> str:
+        return subprocess.run(["tmux", *args], capture_output=True, text=True, check=True).stdout
+
+    def text(self) -> str:
+        return self.tmux("capture-pane", "-p", "-t", self.name)
+
+    def wait_for(self, pattern: str, timeout: float = 30.0) -> str:
+        deadline = time.monotonic() + timeout
+        while True:
+            pane = self.text()
+            assert "Traceback" not in pane, pane
+            if re.search(pattern, pane):
+                return pane
+            assert time.monotonic() < deadline, f"{pattern!r} never appeared:\n{pane}"
+            time.sleep(0.2)
+
+    def keys(self, *keys: str) -> None:
+        self.tmux("send-keys", "-t", self.name, *keys)
+
+    def raw(self, data: bytes) -> None:
+        """``data`` written to the app in one piece, as one terminal read."""
+        self.tmux("send-keys", "-t", self.name, "-H", *(f"{b:02x}" for b in data))
+
+    def resize(self, width: int, height: int) -> None:
+        self.tmux("resize-window", "-t", self.name, "-x", str(width), "-y", str(height))
+
+    def close(self) -> None:
+        subprocess.run(["tmux", "kill-session", "-t", self.name], capture_output=True)
+
+
+@pytest.fixture
+def pane_factory(tmp_path):
+    panes: list[Pane] = []
+
+    def make(code: str, size: tuple[int, int] = (120, 40)) -> Pane:
+        panes.append(Pane(tmp_path, code, size))
+        return panes[-1]
+
+    yield make
+    for pane in panes:
+        pane.close()
+
+
+def test_playback_survives_resizes_in_a_real_terminal(tmp_path, pane_factory):
+    root = tmp_path / "sessions"
+    session = make_session(root, "tmux-session", rounds=2)
+    pane = pane_factory(f"from aia_tui.app import run_review; import sys; "
+                        f"sys.exit(run_review({str(session)!r}, sessions_dir={str(root)!r}, graphics='halfblock'))")
+    pane.wait_for("Success per round")
+    pane.keys("3")
+    pane.wait_for(r"r1 e0")
+    pane.keys("Down", "Enter")
+    pane.wait_for(r"step 1/12")
+    for (width, height), expected in (((100, 30), r"step 2/12"), ((80, 24), r"step 3/12"),
+                                      ((60, 18), r"The terminal is 60×18; AIA Studio needs at"),
+                                      ((120, 40), r"step 4/12")):
+        pane.resize(width, height)
+        if width >= 80:
+            pane.wait_for(rf"(?m)^ AIA Studio · review · tmux-session.*\n(.*\n){{{height - 2}}}.*\^p palette")
+            pane.keys("Right")
+        text = pane.wait_for(expected)
+        lines = text.rstrip("\n").split("\n")  # (tmux leaves out blank lines at the bottom)
+        assert len(lines) <= height and all(len(line) <= width for line in lines)
+    pane.keys("q")
+    pane.wait_for("Quit AIA Studio?")
+    pane.keys("y")
+    pane.wait_for("EXIT=0")
+
+
+def test_keys_in_one_read_keep_their_order_in_a_real_terminal(tmp_path, pane_factory):
+    root = tmp_path / "sessions"
+    pane = pane_factory(f"from aia_tui.app import run_teach; import sys; "
+                        f"sys.exit(run_teach(sessions_dir={str(root)!r}, graphics='halfblock'))")
+    pane.wait_for("stages: ")  # the task catalog is in: the form is complete
+    pane.keys("Tab", "Tab", "Tab")  # task, method, teacher, then rounds
+    pane.keys("End")
+    # from "3": "395" and "152" exceed the 50 rounds there can be, so they are refused
+    for data, shown in ((b"4", "34"), (b"\x7f9", "39"), (b"\x7f\x7f12", "12"), (b"\x1b[D5", "12"), (b"\x7f3", "32")):
+        pane.raw(data)
+        pane.wait_for(rf"Rounds +{shown} ")
+    pane.tmux("set-buffer", "-b", pane.name, "9" * 3000 + "abc")
+    pane.tmux("paste-buffer", "-p", "-d", "-b", pane.name, "-t", pane.name)  # a bracketed paste
+    pane.raw(b"\x7f")  # and the app is still there to take a key after it: "3" goes, left of the cursor
+    pane.wait_for(r"Rounds +2 ")
+    pane.keys("C-q")
+    pane.wait_for("Quit AIA Studio?")
+    pane.keys("y")
+    pane.wait_for("EXIT=0")
