@@ -171,10 +171,10 @@ def test_the_review_screen_shows_hostile_names_literally(tmp_path):
     assert code is None  # the click markup did not quit the app
     for text in (listed, opened):
         assert_no_raw_controls(text)
-    replaced = "\N{REPLACEMENT CHARACTER}"
-    assert f"[@click=app.quit]q{replaced}]0;pwned{replaced}damaged: journal.jsonl" in listed
-    assert f"review · \N{REPLACEMENT CHARACTER}[2J{OPEN} · {RICH}\N{REPLACEMENT CHARACTER}]0;pwned" in opened
-    assert f"teacher {CLICK}\N{REPLACEMENT CHARACTER}[31m" in opened
+    # controls shown escaped, as the CLI shows them (aia_engine.text.visible)
+    assert f"[@click=app.quit]q\\x1b]0;pwned\\x07damaged: journal.jsonl" in listed
+    assert f"review · \\x1b[2J{OPEN} · {RICH}\\x1b]0;pwned" in opened
+    assert f"teacher {CLICK}\\x1b[31m" in opened
 
 
 def test_the_teach_screen_shows_hostile_engine_text_literally(tmp_path):
@@ -201,5 +201,5 @@ def test_the_teach_screen_shows_hostile_engine_text_literally(tmp_path):
     live, died, code = asyncio.run(teach())
     assert code is None
     shown_literally(live + died)
-    assert f"{RICH}\N{REPLACEMENT CHARACTER}]0;pwned" in live and f"{CLICK} said" in live
-    assert f"\N{REPLACEMENT CHARACTER}[2J{OPEN}" in died and "failed" in died
+    assert f"{RICH}\\x1b]0;pwned" in live and f"{CLICK} said" in live
+    assert f"\\x1b[2J{OPEN}" in died and "failed" in died

@@ -258,7 +258,7 @@ class ReviewScreen(Screen):
         def rows(widths: list[int]):
             for e in detail.episodes:
                 timeline = timelines.get((e.round, e.index), [])
-                cell = Text(f"damaged: {plain(timeline)}", "bold red") if isinstance(timeline, str) else \
+                cell = Text(f"damaged: {one_line(timeline)}", "bold red") if isinstance(timeline, str) else \
                     timeline_text(timeline, widths[-1], colours)
                 outcome = "demo" if e.round == 0 else ("success" if e.success else "no success")
                 yield ((one_line(e.label), outcome, str(e.length), str(e.interventions) if e.round else "",

@@ -27,7 +27,7 @@ SESSION_COLUMNS = (("session", 20, 10), ("state", 16, 14), ("task", 13, 6), ("me
 
 def session_status(summary: SessionSummary) -> Text:
     if summary.problem:
-        return Text(f"damaged: {plain(summary.problem)}", "bold red")
+        return Text(f"damaged: {one_line(summary.problem)}", "bold red")
     if summary.finished:
         return Text("finished")
     return Text(f"unfinished {summary.rounds_done}/{summary.rounds}")
