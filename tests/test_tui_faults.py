@@ -359,7 +359,7 @@ def test_a_crash_of_the_app_exits_non_zero_and_says_how_to_resume(root, tmp_path
         client = await teach(pilot, app)
         await step(pilot, client, 2)
         client.end_episode()
-        await pilot.pause(5)  # the crash ends the app during this wait
+        await until(pilot, lambda: app.return_code is not None, timeout=60)  # the crash ends the app
 
     assert headless(app, script) == 1
     err = capsys.readouterr().err

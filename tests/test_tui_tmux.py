@@ -4,10 +4,12 @@ Each check polls the pane for what it expects within a generous bound; nothing i
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -24,19 +26,23 @@ class Pane:
     """One tmux session running ``code`` (Python) in a terminal of ``size``."""
 
     def __init__(self, tmp_path: Path, code: str, size: tuple[int, int]) -> None:
-        self.name = f"aia-test-{time.monotonic_ns()}"
+        self.name = f"aia-test-{os.getpid()}-{time.monotonic_ns()}"
+        # a server of its own, so no other tmux user can disturb it (a short path: sockets allow 108 bytes)
+        self.socket = Path(tempfile.gettempdir()) / f"{self.name}.sock"
         env = f"XDG_CONFIG_HOME={tmp_path} TERM=xterm-256color COLORTERM=truecolor"
         # COLUMNS/LINES from pytest's environment would override the pane's real size
         command = f"cd {ROOT} && env -u COLUMNS -u LINES {env} {sys.executable} -c \"{code}\"; echo EXIT=$?; sleep 30"
         self.tmux("new-session", "-d", "-s", self.name, "-x", str(size[0]), "-y", str(size[1]), command)
 
     def tmux(self, *args: str) -> str:
-        return subprocess.run(["tmux", *args], capture_output=True, text=True, check=True).stdout
+        done = subprocess.run(["tmux", "-S", str(self.socket), *args], capture_output=True, text=True)
+        assert done.returncode == 0, f"tmux {args[0]} failed: {done.stderr}"
+        return done.stdout
 
     def text(self) -> str:
         return self.tmux("capture-pane", "-p", "-t", self.name)
 
-    def wait_for(self, pattern: str, timeout: float = 30.0) -> str:
+    def wait_for(self, pattern: str, timeout: float = 60.0) -> str:
         deadline = time.monotonic() + timeout
         while True:
             pane = self.text()
@@ -57,7 +63,8 @@ class Pane:
         self.tmux("resize-window", "-t", self.name, "-x", str(width), "-y", str(height))
 
     def close(self) -> None:
-        subprocess.run(["tmux", "kill-session", "-t", self.name], capture_output=True)
+        subprocess.run(["tmux", "-S", str(self.socket), "kill-server"], capture_output=True)
+        self.socket.unlink(missing_ok=True)
 
 
 @pytest.fixture
@@ -78,7 +85,7 @@ def test_playback_survives_resizes_in_a_real_terminal(tmp_path, pane_factory):
     session = make_session(root, "tmux-session", rounds=2)
     pane = pane_factory(f"from aia_tui.app import run_review; import sys; "
                         f"sys.exit(run_review({str(session)!r}, sessions_dir={str(root)!r}, graphics='halfblock'))")
-    pane.wait_for("Success per round")
+    pane.wait_for("Success per round", timeout=120)  # the first start imports the app
     pane.keys("3")
     pane.wait_for(r"r1 e0")
     pane.keys("Down", "Enter")
@@ -103,7 +110,7 @@ def test_keys_in_one_read_keep_their_order_in_a_real_terminal(tmp_path, pane_fac
     root = tmp_path / "sessions"
     pane = pane_factory(f"from aia_tui.app import run_teach; import sys; "
                         f"sys.exit(run_teach(sessions_dir={str(root)!r}, graphics='halfblock'))")
-    pane.wait_for("stages: ")  # the task catalog is in: the form is complete
+    pane.wait_for("stages: ", timeout=120)  # the task catalog is in: the form is complete
     pane.keys("Tab", "Tab", "Tab")  # task, method, teacher, then rounds
     pane.keys("End")
     # from "3": "395" and "152" exceed the 50 rounds there can be, so they are refused
