@@ -39,17 +39,21 @@ class Pane:
         assert done.returncode == 0, f"tmux {args[0]} failed: {done.stderr}"
         return done.stdout
 
-    def text(self) -> str:
-        return self.tmux("capture-pane", "-p", "-t", self.name)
+    def text(self, styles: bool = False) -> str:
+        return self.tmux("capture-pane", "-p", *(["-e"] if styles else []), "-t", self.name)
 
     def wait_for(self, pattern: str, timeout: float = 60.0) -> str:
+        return self.wait_until(lambda pane: re.search(pattern, pane), f"{pattern!r} never appeared", timeout)
+
+    def wait_until(self, condition, what: str, timeout: float = 60.0, styles: bool = False) -> str:
+        """The pane once ``condition(pane)`` holds; ``styles``: the pane with its colour escapes."""
         deadline = time.monotonic() + timeout
         while True:
-            pane = self.text()
+            pane = self.text(styles)
             assert "Traceback" not in pane, pane
-            if re.search(pattern, pane):
+            if condition(pane):
                 return pane
-            assert time.monotonic() < deadline, f"{pattern!r} never appeared:\n{pane}"
+            assert time.monotonic() < deadline, f"{what}:\n{pane}"
             time.sleep(0.2)
 
     def keys(self, *keys: str) -> None:
@@ -65,6 +69,17 @@ class Pane:
     def close(self) -> None:
         subprocess.run(["tmux", "-S", str(self.socket), "kill-server"], capture_output=True)
         self.socket.unlink(missing_ok=True)
+
+
+def selected(styled: str, label: str, value: str) -> bool | None:
+    """Whether the field after ``label`` shows ``value`` selected: on a background other than
+    the rest of the field's (None: the field has no background of its own, it is not focused)."""
+    line = next((line for line in styled.splitlines() if label in line), "")
+    behind_value = re.search(rf"{re.escape(label)}.*?\x1b\[48;([0-9;]*)m{re.escape(value)}", line)
+    behind_rest = re.search(rf"{re.escape(label)}.*?{re.escape(value)}.*?\x1b\[48;([0-9;]*)m {{4,}}", line)
+    if behind_value is None or behind_rest is None:
+        return None
+    return behind_value.group(1) != behind_rest.group(1)
 
 
 @pytest.fixture
@@ -111,8 +126,13 @@ def test_keys_in_one_read_keep_their_order_in_a_real_terminal(tmp_path, pane_fac
     pane = pane_factory(f"from aia_tui.app import run_teach; import sys; "
                         f"sys.exit(run_teach(sessions_dir={str(root)!r}, graphics='halfblock'))")
     pane.wait_for("stages: ", timeout=120)  # the task catalog is in: the form is complete
+    # Tab moves the focus once the key has bubbled up to the app, and keys sent before that
+    # would go to the field before; so wait for the focus to arrive (the field's text is then
+    # selected), then for End to end the selection.
     pane.keys("Tab", "Tab", "Tab")  # task, method, teacher, then rounds
+    pane.wait_until(lambda text: selected(text, "Rounds", "3"), "the rounds field never took the focus", styles=True)
     pane.keys("End")
+    pane.wait_until(lambda text: selected(text, "Rounds", "3") is False, "End left the text selected", styles=True)
     # from "3": "395" and "152" exceed the 50 rounds there can be, so they are refused
     for data, shown in ((b"4", "34"), (b"\x7f9", "39"), (b"\x7f\x7f12", "12"), (b"\x1b[D5", "12"), (b"\x7f3", "32")):
         pane.raw(data)
