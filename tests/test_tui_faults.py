@@ -422,6 +422,8 @@ def test_review_of_a_path_that_is_no_session_names_it_and_the_fix(root, tmp_path
         assert "`aia sessions` lists the sessions" in message and "Traceback" not in done.stderr
     done = aia("review", "--sessions-dir", str(tmp_path / "nonexistent"))
     assert done.returncode == 1 and "no such directory" in done.stderr
+    done = aia("teach", "--resume", str(tmp_path / "plain-dir"))
+    assert done.returncode == 1 and "cannot resume" in done.stderr and "it is not a session" in done.stderr
 
 
 def test_teach_counts_have_the_documented_bounds():

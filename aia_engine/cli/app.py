@@ -53,19 +53,20 @@ def needs_terminal(command: str) -> int | None:
     return 2
 
 
-def session_directory(text: str) -> Path:
-    """``text`` as an existing session directory, or a CliError naming the path and the fix."""
+def session_directory(text: str, doing: str = "review") -> Path:
+    """``text`` as an existing session directory, or a CliError naming the path and the fix
+    (``doing``: what was asked, for the message)."""
     path = Path(text)
     try:
         mode = os.stat(path).st_mode
     except OSError as exc:
         problem = "no such directory" if isinstance(exc, FileNotFoundError) else exc.strerror or str(exc)
-        raise CliError(f"cannot review {path}: {problem}; `aia sessions` lists the sessions there are") from None
+        raise CliError(f"cannot {doing} {path}: {problem}; `aia sessions` lists the sessions there are") from None
     if not stat.S_ISDIR(mode):
-        raise CliError(f"cannot review {path}: it is a file, not a session directory; "
+        raise CliError(f"cannot {doing} {path}: it is a file, not a session directory; "
                        "`aia sessions` lists the sessions there are")
     if not (path / "session.json").exists() and not (path / "journal.jsonl").exists():
-        raise CliError(f"cannot review {path}: it is not a session (it has no session.json); "
+        raise CliError(f"cannot {doing} {path}: it is not a session (it has no session.json); "
                        "`aia sessions` lists the sessions there are")
     return path
 
@@ -85,7 +86,7 @@ def sessions_directory(text: str | None) -> str | None:
 
 
 def cmd_teach(args: argparse.Namespace) -> int:
-    resume = session_directory(args.resume) if args.resume else None
+    resume = session_directory(args.resume, "resume") if args.resume else None
     refused = needs_terminal("teach")
     if refused is not None:
         return refused
