@@ -430,14 +430,20 @@ async def test_engine_that_fails_to_start_is_reported(root, tmp_path):
 
 
 @sync
-async def test_display_keeps_up_with_a_20_hz_engine(root, tmp_path):
+async def test_display_ends_on_the_newest_frame_of_a_20_hz_engine(root, tmp_path):
+    """Frames are latest-wins: however far painting falls behind on a loaded machine, the view
+    ends on the newest frame, never on a backlog. (The frame rate itself is a benchmark:
+    tests/tmux_check.sh, docs/results/README.md.)"""
     app = make_app(root, tmp_path, start={"task": "pick_and_lift", "method": "aia"})
     async with app.run_test(size=(100, 30)) as pilot:
         client = await teach(pilot, app)
-        client.run_at(20, 3.0)
-        await pilot.pause(3.0)
-        fps = app.screen.query_one("#wrist", CameraView).canvas.frames_per_second
-        assert fps >= 15, f"{fps:.1f} frames/s displayed"
+        feed = client.run_at(20, 3.0)
+        await until(pilot, lambda: not feed.is_alive(), timeout=30.0)
+        canvas = app.screen.query_one("#wrist", CameraView).canvas
+        newest = gradient(128, 128, client.step - 1)
+        await until(pilot, lambda: canvas._source is not None and np.array_equal(canvas._source[0], newest)
+                    and canvas.picture is not None, timeout=30.0)
+        assert len(canvas._painted_at) >= 2  # it painted while the frames came, not only at the end
 
 
 # -- keys everywhere -----------------------------------------------------------------------------
