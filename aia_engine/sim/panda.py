@@ -4,6 +4,11 @@ The action (what policies output and episodes store) is the change of the 7 arm 
 plus a gripper command in [-1, 1] (>= 0 open, < 0 close). Oracles and operators command the
 end effector in Cartesian space (position delta, yaw delta, gripper); ``cartesian_to_action``
 turns that into the same joint-delta action, so everything recorded is in one action space.
+
+Velocities are measured over the last control step (the state at its start is kept with the
+robot, as a controller keeps its previous sample). PyBullet's instantaneous joint and link
+velocities read near zero between control steps: the position servo reaches each step's target
+within the step's 50 ms and stops there, so at the control instant the arm is almost still.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ import numpy as np
 import platformdirs
 import pybullet_data
 
-from aia_engine.sim.world import World
+from aia_engine.sim.world import CONTROL_HZ, World
 
 ARM_JOINTS = list(range(7))
 FINGER_JOINTS = (9, 10)
@@ -36,15 +41,14 @@ FINGER_OPEN = 0.04  # per finger, m
 FINGER_FORCE = 40.0  # N per finger
 FINGER_FRICTION = 1.5
 
+CONTROL_DT = 1.0 / CONTROL_HZ  # s per control step
+
 ACTION_DIM = 8
 PROPRIO_DIM = 8
-# Null-space IK takes one entry per movable joint: the 7 arm joints and the 2 fingers. The
-# finger floor sits a little below 0: a finger closed on nothing settles near -0.002, and a
-# joint outside its IK limits makes the solver return tiny steps.
-IK_LOWER = [*LOWER, -0.01, -0.01]
-IK_UPPER = [*UPPER, FINGER_OPEN, FINGER_OPEN]
-IK_RANGES = [u - lo for u, lo in zip(IK_UPPER, IK_LOWER)]
-IK_REST = [*HOME, FINGER_OPEN, FINGER_OPEN]
+# Damped IK takes one entry per movable joint: the 7 arm joints and the 2 fingers. It solves
+# from the current angles without a null-space pull toward a rest pose: that pull moves the
+# hand by up to ~1 mm a step, as much as a slow step itself (joint limits are kept by the
+# clip in ``apply_action``, the wrist's by the tasks' ``wrist_safe_yaw``).
 JOINT_DAMPING = [0.05] * 7 + [0.1, 0.1]
 
 
@@ -103,6 +107,10 @@ class Panda:
         self.gripper_command = 1.0 if gripper_open else -1.0
         self._hold(np.asarray(joints, dtype=float))
         self._drive_fingers()
+        self._remember_step_start()
+
+    def _remember_step_start(self) -> None:
+        self._step_start = (self.joint_angles(), self.ee_position(), self.ee_yaw())
 
     # -- state -----------------------------------------------------------------------
 
@@ -128,6 +136,19 @@ class Panda:
         m = np.asarray(b.getMatrixFromQuaternion(orn)).reshape(3, 3)
         return float(np.arctan2(m[1, 0], m[0, 0]))
 
+    def joint_velocity(self) -> np.ndarray:
+        """Arm joint velocities over the last control step, rad/s."""
+        return (self.joint_angles() - self._step_start[0]) / CONTROL_DT
+
+    def ee_velocity(self) -> np.ndarray:
+        """End-effector velocity over the last control step, m/s."""
+        return (self.ee_position() - self._step_start[1]) / CONTROL_DT
+
+    def ee_yaw_rate(self) -> float:
+        """End-effector yaw rate over the last control step, rad/s."""
+        turn = self.ee_yaw() - self._step_start[2]
+        return float((turn + np.pi) % (2 * np.pi) - np.pi) / CONTROL_DT
+
     def hand_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Position and rotation matrix of the hand link (the wrist camera's mount)."""
         b = self.world.bullet
@@ -151,6 +172,7 @@ class Panda:
     def apply_action(self, action: np.ndarray) -> np.ndarray:
         """Apply a joint-delta + gripper action; returns the clipped action actually used."""
         action = np.asarray(action, dtype=float)
+        self._remember_step_start()
         delta = np.clip(action[:7], -MAX_JOINT_STEP, MAX_JOINT_STEP)
         gripper = float(np.clip(action[7], -1.0, 1.0))
         target = np.clip(self.joint_angles() + delta, LOWER, UPPER)
@@ -174,8 +196,6 @@ class Panda:
         q = self.joint_angles()
         solution = b.calculateInverseKinematics(
             self.body, EE_LINK, target_pos.tolist(), target_orn,
-            lowerLimits=IK_LOWER, upperLimits=IK_UPPER,
-            jointRanges=IK_RANGES, restPoses=IK_REST,
             jointDamping=JOINT_DAMPING, maxNumIterations=20, residualThreshold=1e-5,
         )
         delta = np.clip(np.asarray(solution[:7]) - q, -MAX_JOINT_STEP, MAX_JOINT_STEP)

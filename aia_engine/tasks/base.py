@@ -4,6 +4,11 @@ A task builds its objects into a ``World`` beside a ``Panda``, from a seeded ran
 Its oracle is closed-loop and stateless: ``oracle()`` looks only at the current simulator state
 (object poses, gripper opening, contacts), never at a step counter or a remembered phase, so it
 can take over from any state a policy reached.
+
+Oracles move as RLBench's scripted demonstrations do: point to point between waypoints, with
+bounded speed and acceleration, settling at each waypoint before the next. ``Task.move_to`` is
+the one motion primitive every task uses; the waypoints and the order of phases stay in each
+task, each phase chosen from the state alone (a settle is "close to the waypoint and slow").
 """
 
 from __future__ import annotations
@@ -13,10 +18,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aia_engine.sim.panda import LOWER, UPPER, Panda
+from aia_engine.limits import MAX_EPISODE_STEPS
+from aia_engine.sim.panda import CONTROL_DT, LOWER, UPPER, Panda
 from aia_engine.sim.world import World
 
 CORRECT_TRAJECTORY = "correct trajectory"
+
+# The oracles' motion limits: about RLBench's scripted motion (bounded joint speed, ~5-10 cm/s
+# peak at the hand). One set for every task, not tuned per task.
+MAX_SPEED = 0.10  # m/s, end effector
+MAX_ACCEL = 0.25  # m/s^2: full speed after 0.4 s, and a stop from it within 2 cm
+MAX_YAW_RATE = 0.5  # rad/s
+MAX_YAW_ACCEL = 1.5  # rad/s^2
+MAX_JOINT_SPEED = 0.5  # rad/s, each arm joint
+SETTLE_SPEED = 0.01  # m/s: slower than this at a waypoint counts as settled
+ON_COURSE_COS = np.cos(np.radians(15.0))  # moving within this of the next phase's direction
+DOWN = np.array([0.0, 0.0, -1.0])
 
 
 @dataclass(frozen=True)
@@ -28,11 +45,44 @@ class Command:
     gripper: float = 1.0  # >= 0 open, < 0 close
 
 
-def toward(current: np.ndarray, goal: np.ndarray, gain: float = 0.6, max_step: float = 0.02):
-    """A proportional step from ``current`` toward ``goal``, at most ``max_step`` long."""
-    delta = (np.asarray(goal, dtype=float) - current) * gain
-    norm = np.linalg.norm(delta)
-    return delta * (max_step / norm) if norm > max_step else delta
+def braking_speed(distance: float, max_accel: float, dt: float = CONTROL_DT) -> float:
+    """The fastest speed from which steps slowing by ``max_accel * dt`` each stop exactly at
+    ``distance``: n steps of speeds a*dt*(n, n-1, ..., 1) cover a*dt^2*n(n+1)/2."""
+    n = (np.sqrt(1.0 + 8.0 * distance / (max_accel * dt * dt)) - 1.0) / 2.0
+    return float(max_accel * dt * n)
+
+
+def approach(
+    position, velocity, goal, max_speed: float, max_accel: float, dt: float = CONTROL_DT
+) -> np.ndarray:
+    """The next control step's displacement toward ``goal`` (a trapezoidal velocity profile).
+
+    The step points at the goal. Its speed changes from the current speed toward the goal by
+    at most ``max_accel * dt``, and stays within min(``max_speed``, the braking speed for the
+    remaining distance); the step never goes past the goal. A point that follows its steps
+    exactly starts, cruises and stops at the goal within both bounds. Motion the oracle did not
+    command (sideways, or faster than the envelope: a policy, a push, a contact) is not carried
+    on: it is dropped at once.
+    """
+    position, velocity, goal = (np.asarray(x, dtype=float) for x in (position, velocity, goal))
+    error = goal - position
+    distance = float(np.linalg.norm(error))
+    if distance == 0.0:
+        return np.zeros_like(error)
+    heading = error / distance
+    current = max(0.0, float(velocity @ heading))
+    envelope = min(max_speed, braking_speed(distance, max_accel, dt))
+    speed = min(envelope, current + max_accel * dt)
+    return heading * min(speed * dt, distance)
+
+
+def limit_joint_speed(delta: np.ndarray, max_speed: float = MAX_JOINT_SPEED) -> np.ndarray:
+    """Scale a joint-delta step (all joints alike, so the hand keeps its direction) so that no
+    joint moves faster than ``max_speed``."""
+    delta = np.asarray(delta, dtype=float)
+    largest = float(np.max(np.abs(delta))) if delta.size else 0.0
+    bound = max_speed * CONTROL_DT
+    return delta * (bound / largest) if largest > bound else delta
 
 
 def wrap_angle(angle: float) -> float:
@@ -64,7 +114,7 @@ class Task(ABC):
     name: str
     description: str
     stage_names: tuple[str, ...]  # the first is always CORRECT_TRAJECTORY
-    max_steps: int = 200
+    max_steps: int = MAX_EPISODE_STEPS  # CEILing's episodes: up to 300 steps at 20 Hz
 
     def __init__(self) -> None:
         self.world: World | None = None
@@ -97,6 +147,27 @@ class Task(ABC):
     @abstractmethod
     def target_bodies(self) -> list[int]:
         """Bodies the wrist camera must see at the start (the task's target object)."""
+
+    def move_to(self, goal, gripper: float, dyaw: float = 0.0) -> Command:
+        """A step toward the end-effector ``goal`` (and a yaw change of ``dyaw``), within the
+        oracles' speed and acceleration limits, from the arm's current motion."""
+        robot = self.robot
+        dpos = approach(robot.ee_position(), robot.ee_velocity(), goal, MAX_SPEED, MAX_ACCEL)
+        turn = approach([0.0], [robot.ee_yaw_rate()], [dyaw], MAX_YAW_RATE, MAX_YAW_ACCEL)
+        return Command(dpos, float(turn[0]), gripper)
+
+    def settled(self, next_direction=None) -> bool:
+        """The hand has stopped at its waypoint, or is already on its way along
+        ``next_direction`` (the next phase's motion): a phase that starts at a waypoint starts
+        only once this holds, so the oracle stops at each waypoint as RLBench's do."""
+        velocity = self.robot.ee_velocity()
+        speed = float(np.linalg.norm(velocity))
+        if speed < SETTLE_SPEED:
+            return True
+        if next_direction is None:
+            return False
+        direction = np.asarray(next_direction, dtype=float)
+        return float(velocity @ direction) >= ON_COURSE_COS * speed * float(np.linalg.norm(direction))
 
     def after_step(self) -> None:
         """Called after each control step (e.g. to break a constraint pulled too hard)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from aia_engine.sim.world import Part
-from aia_engine.tasks.base import CORRECT_TRAJECTORY, Command, Task, toward, wrap_angle
+from aia_engine.tasks.base import CORRECT_TRAJECTORY, DOWN, Command, Task, wrap_angle
 from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
 
@@ -57,7 +57,6 @@ class CloseMicrowave(Task):
     name = "close_microwave"
     description = "push the open microwave door shut"
     stage_names = (CORRECT_TRAJECTORY, "approach door", "grasp & push")
-    max_steps = 200
 
     def build(self, rng: np.random.Generator) -> None:
         # Resample until the whole push arc lies within the arm's reach.
@@ -149,15 +148,18 @@ class CloseMicrowave(Task):
         dyaw = wrap_angle(-robot.ee_yaw())
         along, off = self._door_coordinates()
         outside = 0.06 <= along <= DOOR_WIDTH and 0.0 <= off <= 0.08
-        if outside and abs(ee[2] - PUSH_Z) < 0.03:
-            # Aim into the door: following its arc, the fingers sweep it shut.
-            goal = push_point(self.centre, self.body_yaw, angle, FINGER_HALF - PUSH_INTO)
-            return Command(toward(ee, [*goal, PUSH_Z]), dyaw, -1.0)
         ready = push_point(self.centre, self.body_yaw, angle, FINGER_HALF + STANDOFF)
-        if (outside and off > FINGER_HALF + 0.005) or np.linalg.norm(ee[:2] - ready) < 0.02:
+        goal = push_point(self.centre, self.body_yaw, angle, FINGER_HALF - PUSH_INTO)
+        pushing = off < FINGER_HALF + STANDOFF - 0.005 or self.settled([*(goal - ready), 0.0])
+        if outside and abs(ee[2] - PUSH_Z) < 0.03 and pushing:
+            # Aim into the door: following its arc, the fingers sweep it shut.
+            return self.move_to([*goal, PUSH_Z], -1.0, dyaw)
+        low = ee[2] < CLEAR_Z - 0.02
+        at_ready = np.linalg.norm(ee[:2] - ready) < 0.02 and (low or self.settled(DOWN))
+        if (low and outside and off > FINGER_HALF + 0.005) or at_ready:
             # Fingers clear of the door on its outer side: nothing is in the way of the pre-push.
-            return Command(toward(ee, [*ready, PUSH_Z]), dyaw, -1.0)
-        if ee[2] < CLEAR_Z - 0.02:
+            return self.move_to([*ready, PUSH_Z], -1.0, dyaw)
+        if low:
             # Wrong side of the door, or too far off: up first, then around above it.
-            return Command(toward(ee, [ee[0], ee[1], CLEAR_Z]), dyaw, -1.0)
-        return Command(toward(ee, [*ready, CLEAR_Z]), dyaw, -1.0)
+            return self.move_to([ee[0], ee[1], CLEAR_Z], -1.0, dyaw)
+        return self.move_to([*ready, CLEAR_Z], -1.0, dyaw)

@@ -14,7 +14,7 @@ import numpy as np
 from aia_engine.sim.camera import SceneCamera, WristCamera
 from aia_engine.sim.panda import Panda
 from aia_engine.sim.world import World
-from aia_engine.tasks.base import Task
+from aia_engine.tasks.base import Task, limit_joint_speed
 from aia_engine.tasks.registry import make_task
 from aia_engine.tasks.stages import StageTracker
 
@@ -100,10 +100,12 @@ class TaskEnv:
         return Observation(rgb=rgb, proprio=self.robot.proprio(), scene=scene)
 
     def oracle_action(self) -> np.ndarray:
-        """The oracle's command for the current state, as a joint-delta action."""
+        """The oracle's command for the current state, as a joint-delta action within the
+        oracles' joint speed limit."""
         t0 = time.perf_counter()
         command = self.task.oracle()
         action = self.robot.cartesian_to_action(command.dpos, command.dyaw, command.gripper)
+        action[:7] = limit_joint_speed(action[:7])
         self.timings.ik = time.perf_counter() - t0
         return action
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aia_engine.tasks.base import CORRECT_TRAJECTORY, Command, Task, grasp_yaw, toward
+from aia_engine.tasks.base import CORRECT_TRAJECTORY, DOWN, Command, Task, grasp_yaw
 from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
 
@@ -21,7 +21,6 @@ class PickAndLift(Task):
     name = "pick_and_lift"
     description = "grasp the red block among distractors and lift it into the zone above the table"
     stage_names = (CORRECT_TRAJECTORY, "approach correct block", "grasp block", "lift")
-    max_steps = 160
 
     def build(self, rng: np.random.Generator) -> None:
         w = self.world
@@ -60,16 +59,16 @@ class PickAndLift(Task):
         ee, block = robot.ee_position(), self._block()
         dyaw = grasp_yaw(robot.ee_yaw(), self.world.yaw(self.target))
         if robot.is_grasping(self.target):
-            return Command(toward(ee, [block[0], block[1], LIFT_Z + 0.05] + ee - block), 0.0, -1.0)
+            return self.move_to([block[0], block[1], LIFT_Z + 0.05] + ee - block, -1.0)
         xy_error = np.linalg.norm(ee[:2] - block[:2])
         closed = robot.gripper_opening() < 2 * HALF - 0.004
         if closed:
             # Closed but not holding: open and back off upward.
-            return Command(toward(ee, [ee[0], ee[1], block[2] + HOVER]), 0.0, 1.0)
-        if xy_error > 0.01 or abs(dyaw) > 0.08:
-            # Align above the block first; only descend once centred.
+            return self.move_to([ee[0], ee[1], block[2] + HOVER], 1.0)
+        if xy_error > 0.01 or abs(dyaw) > 0.08 or not self.settled(DOWN):
+            # Align above the block and stop there first; only then descend.
             height = block[2] + (HOVER if xy_error > 0.02 else max(ee[2] - block[2], 0.02))
-            return Command(toward(ee, [block[0], block[1], height]), dyaw, 1.0)
-        if ee[2] - block[2] > 0.005:
-            return Command(toward(ee, [block[0], block[1], block[2]], gain=0.8), dyaw, 1.0)
+            return self.move_to([block[0], block[1], height], 1.0, dyaw)
+        if ee[2] - block[2] > 0.005 or not self.settled():
+            return self.move_to(block, 1.0, dyaw)
         return Command(np.zeros(3), 0.0, -1.0)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aia_engine.tasks.base import CORRECT_TRAJECTORY, Command, Task, toward
+from aia_engine.tasks.base import CORRECT_TRAJECTORY, DOWN, Command, Task
 from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
 
@@ -27,7 +27,6 @@ class PushButton(Task):
     name = "push_button"
     description = "close the gripper and press the red button down"
     stage_names = (CORRECT_TRAJECTORY, "approach button", "press correctly")
-    max_steps = 150
 
     def build(self, rng: np.random.Generator) -> None:
         b = self.world.bullet
@@ -88,9 +87,8 @@ class PushButton(Task):
         ee, top = robot.ee_position(), self._cap_top()
         xy_error = np.linalg.norm(ee[:2] - top[:2])
         closed = robot.gripper_opening() < 0.01
-        if not closed or xy_error > 0.008:
-            # Close the fingers into a pad and centre above the cap; only then press.
+        if not closed or xy_error > 0.008 or not self.settled(DOWN):
+            # Close the fingers into a pad, centre above the cap and stop; only then press.
             height = HOVER if xy_error > 0.02 or not closed else max(ee[2] - top[2], 0.02)
-            return Command(toward(ee, [top[0], top[1], top[2] + height]), 0.0, -1.0)
-        press = top + [0, 0, FINGERTIP_BELOW_EE - PRESS_DEPTH]
-        return Command(toward(ee, press, gain=0.8), 0.0, -1.0)
+            return self.move_to([top[0], top[1], top[2] + height], -1.0)
+        return self.move_to(top + [0, 0, FINGERTIP_BELOW_EE - PRESS_DEPTH], -1.0)

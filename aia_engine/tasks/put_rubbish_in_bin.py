@@ -7,7 +7,7 @@ from itertools import combinations
 import numpy as np
 
 from aia_engine.sim.world import Part
-from aia_engine.tasks.base import CORRECT_TRAJECTORY, Command, Task, grasp_yaw, toward
+from aia_engine.tasks.base import CORRECT_TRAJECTORY, DOWN, Command, Task, grasp_yaw
 from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import WORKSPACE_CENTRE, WORKSPACE_HALF
 
@@ -38,7 +38,6 @@ class PutRubbishInBin(Task):
         "move to bin",
         "release",
     )
-    max_steps = 200
 
     def build(self, rng: np.random.Generator) -> None:
         w = self.world
@@ -138,18 +137,20 @@ class PutRubbishInBin(Task):
             return self._carry(ee, rubbish)
         if self._over_bin(rubbish):
             # In the bin or falling into it: keep the gripper open and back off upward.
-            return Command(toward(ee, [ee[0], ee[1], CARRY_Z]), 0.0, 1.0)
+            return self.move_to([ee[0], ee[1], CARRY_Z], 1.0)
         return self._pick(ee, rubbish)
 
     def _carry(self, ee: np.ndarray, rubbish: np.ndarray) -> Command:
-        """Holding the rubbish: straight up to observe, across above the bin, then let go."""
-        if self._over_bin(rubbish, margin=BIN_INNER - DROP_XY) or self._rubbish_in_bin():
-            return Command(np.zeros(3), 0.0, 1.0)
-        if ee[2] < OBSERVE_Z:
-            return Command(toward(ee, [ee[0], ee[1], CARRY_Z]), 0.0, -1.0)
+        """Holding the rubbish: straight up to observe, across above the bin, stop, let go."""
         bin_centre = self.world.position(self.bin)
-        goal = [*(bin_centre[:2] + ee[:2] - rubbish[:2]), CARRY_Z]
-        return Command(toward(ee, goal), 0.0, -1.0)
+        goal = np.array([*(bin_centre[:2] + ee[:2] - rubbish[:2]), CARRY_Z])
+        over_drop = self._over_bin(rubbish, margin=BIN_INNER - DROP_XY)
+        if (over_drop and self.settled()) or self._rubbish_in_bin():
+            return Command(np.zeros(3), 0.0, 1.0)
+        if ee[2] < OBSERVE_Z or not (over_drop or self.settled(goal - ee)):
+            # Up to the observe height and stop there before heading for the bin.
+            return self.move_to([ee[0], ee[1], CARRY_Z], -1.0)
+        return self.move_to(goal, -1.0)
 
     def _pick(self, ee: np.ndarray, rubbish: np.ndarray) -> Command:
         """Not holding it: centre above the rubbish, descend, close (as in pick_and_lift)."""
@@ -157,11 +158,11 @@ class PutRubbishInBin(Task):
         dyaw = grasp_yaw(robot.ee_yaw(), self._rubbish_yaw())
         if robot.gripper_opening() < 2 * min(RUBBISH_HALF[:2]) - 0.004:
             # Closed but not holding: open and back off upward.
-            return Command(toward(ee, [ee[0], ee[1], rubbish[2] + HOVER]), 0.0, 1.0)
+            return self.move_to([ee[0], ee[1], rubbish[2] + HOVER], 1.0)
         xy_error = np.linalg.norm(ee[:2] - rubbish[:2])
-        if xy_error > 0.01 or abs(dyaw) > 0.08:
+        if xy_error > 0.01 or abs(dyaw) > 0.08 or not self.settled(DOWN):
             height = rubbish[2] + (HOVER if xy_error > 0.02 else max(ee[2] - rubbish[2], 0.02))
-            return Command(toward(ee, [rubbish[0], rubbish[1], height]), dyaw, 1.0)
-        if ee[2] - rubbish[2] > 0.005:
-            return Command(toward(ee, rubbish, gain=0.8), dyaw, 1.0)
+            return self.move_to([rubbish[0], rubbish[1], height], 1.0, dyaw)
+        if ee[2] - rubbish[2] > 0.005 or not self.settled():
+            return self.move_to(rubbish, 1.0, dyaw)
         return Command(np.zeros(3), 0.0, -1.0)

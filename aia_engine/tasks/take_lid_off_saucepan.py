@@ -7,7 +7,7 @@ import numpy as np
 
 from aia_engine.sim.world import Part, World
 from aia_engine.tasks.base import (
-    CORRECT_TRAJECTORY, Command, Task, grasp_yaw, toward, wrist_safe_yaw,
+    CORRECT_TRAJECTORY, DOWN, Command, Task, grasp_yaw, wrist_safe_yaw,
 )
 from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
@@ -57,7 +57,6 @@ class TakeLidOffSaucepan(Task):
     name = "take_lid_off_saucepan"
     description = "grasp the saucepan lid by its knob and lift it off the pan"
     stage_names = (CORRECT_TRAJECTORY, "approach lid", "grasp lid")
-    max_steps = 150
 
     def build(self, rng: np.random.Generator) -> None:
         w = self.world
@@ -98,15 +97,15 @@ class TakeLidOffSaucepan(Task):
         dyaw = wrist_safe_yaw(dyaw, robot.joint_angles()[6], np.pi)
         if robot.is_grasping(self.lid):
             lid_z = self.world.position(self.lid)[2]
-            return Command(toward(ee, [ee[0], ee[1], ee[2] + LIFT_Z + 0.03 - lid_z]), 0.0, -1.0)
+            return self.move_to([ee[0], ee[1], ee[2] + LIFT_Z + 0.03 - lid_z], -1.0)
         if robot.gripper_opening() < 2 * KNOB_HALF[1] - 0.004:
             # Closed but not holding: open and back off upward.
-            return Command(toward(ee, [ee[0], ee[1], knob[2] + HOVER]), 0.0, 1.0)
+            return self.move_to([ee[0], ee[1], knob[2] + HOVER], 1.0)
         xy_error = np.linalg.norm(ee[:2] - knob[:2])
-        if xy_error > 0.01 or abs(dyaw) > 0.08:
-            # Align above the knob first; only descend once centred.
+        if xy_error > 0.01 or abs(dyaw) > 0.08 or not self.settled(DOWN):
+            # Align above the knob and stop there first; only then descend.
             height = knob[2] + (HOVER if xy_error > 0.02 else max(ee[2] - knob[2], 0.02))
-            return Command(toward(ee, [knob[0], knob[1], height]), dyaw, 1.0)
-        if ee[2] - knob[2] > 0.005:
-            return Command(toward(ee, knob, gain=0.8), dyaw, 1.0)
+            return self.move_to([knob[0], knob[1], height], 1.0, dyaw)
+        if ee[2] - knob[2] > 0.005 or not self.settled():
+            return self.move_to(knob, 1.0, dyaw)
         return Command(np.zeros(3), 0.0, -1.0)

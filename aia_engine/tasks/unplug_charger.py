@@ -14,7 +14,7 @@ import numpy as np
 
 from aia_engine.sim.world import OBJECT_FRICTION, Part
 from aia_engine.tasks.base import (
-    CORRECT_TRAJECTORY, Command, Task, grasp_yaw, toward, wrist_safe_yaw,
+    CORRECT_TRAJECTORY, DOWN, Command, Task, grasp_yaw, wrist_safe_yaw,
 )
 from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
@@ -44,7 +44,6 @@ class UnplugCharger(Task):
     name = "unplug_charger"
     description = "grasp the charger plugged into the wall and pull it out of the socket"
     stage_names = (CORRECT_TRAJECTORY, "align gripper", "approach & enclose", "grasp", "unplug")
-    max_steps = 150
 
     def build(self, rng: np.random.Generator) -> None:
         w, b = self.world, self.world.bullet
@@ -128,16 +127,17 @@ class UnplugCharger(Task):
         if robot.is_grasping(self.charger):
             # Pull along the wall normal, past the success distance.
             goal = self.socket + self.normal * (UNPLUGGED + 0.03)
-            return Command(toward(ee, ee + goal - self.world.position(self.charger)), 0.0, -1.0)
+            return self.move_to(ee + goal - self.world.position(self.charger), -1.0)
         if robot.gripper_opening() < 2 * CHARGER_HALF[1] - 0.004:
             # Closed but not holding: open and back off upward.
-            return Command(toward(ee, [ee[0], ee[1], grasp[2] + HOVER]), 0.0, 1.0)
+            return self.move_to([ee[0], ee[1], grasp[2] + HOVER], 1.0)
         dyaw = self._turn_to_plug()
         xy_error = np.linalg.norm(ee[:2] - grasp[:2])
-        if xy_error > 0.01 or abs(dyaw) > 0.05:
-            # Turn and centre above the plug first; the hand clears the wall only when aligned.
+        if xy_error > 0.01 or abs(dyaw) > 0.05 or not self.settled(DOWN):
+            # Turn, centre above the plug and stop first; the hand clears the wall only when
+            # aligned.
             height = grasp[2] + (HOVER if xy_error > 0.02 else max(ee[2] - grasp[2], 0.02))
-            return Command(toward(ee, [grasp[0], grasp[1], height]), dyaw, 1.0)
-        if ee[2] - grasp[2] > 0.005:
-            return Command(toward(ee, grasp, gain=0.8), dyaw, 1.0)
+            return self.move_to([grasp[0], grasp[1], height], 1.0, dyaw)
+        if ee[2] - grasp[2] > 0.005 or not self.settled():
+            return self.move_to(grasp, 1.0, dyaw)
         return Command(np.zeros(3), 0.0, -1.0)
