@@ -50,16 +50,17 @@ def cmd_bench_oracle(args: argparse.Namespace) -> int:
                 check_oracle(task, args.episodes, args.seed, lambda: progress.advance(bar))
             )
     table = Table(
-        title=f"Oracle over {args.episodes} seeds from {args.seed} "
-        f"(perturbed: {PERTURB_RANGE[0]}-{PERTURB_RANGE[1]} random actions first)",
+        title=f"Oracle over {args.episodes} held-out scenes (benchmark seed {args.seed}; "
+        f"perturbed: {PERTURB_RANGE[0]}-{PERTURB_RANGE[1]} random actions first)",
         title_justify="left",
     )
-    for col in ("task", "success", "perturbed success", "median length", "max length", "limit"):
+    for col in ("task", "success", "perturbed success", "median length", "min", "max", "limit", "s/demo"):
         table.add_column(col, justify="left" if col == "task" else "right", no_wrap=col == "task")
     for r in reports:
         table.add_row(
             r.task, f"{r.success_rate:.0%}", f"{r.perturbed_success_rate:.0%}",
-            f"{r.median_length:.0f}", str(r.max_length), str(r.max_steps),
+            f"{r.median_length:.0f}", str(r.min_length), str(r.max_length), str(r.max_steps),
+            f"{r.demo_seconds:.1f}",
         )
     console.print(table)
     _write_json(args.json, {"episodes": args.episodes, "seed": args.seed, "results": [r.as_dict() for r in reports]})
@@ -484,7 +485,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     oracle = bench_sub.add_parser("oracle", help="oracle success, plain and from perturbed states")
     oracle.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
     oracle.add_argument("--episodes", type=positive_int, default=50)
-    oracle.add_argument("--seed", type=seed_int, default=0)
+    oracle.add_argument("--seed", type=seed_int, default=0,
+                        help="benchmark seed: picks held-out scenes no test or session uses")
     oracle.add_argument("--json", help="also write the figures to this JSON file")
     oracle.set_defaults(func=cmd_bench_oracle)
     _add_sweep_parsers(bench_sub)

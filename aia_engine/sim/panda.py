@@ -77,6 +77,21 @@ def down_quaternion(bullet, yaw: float):
     return bullet.getQuaternionFromEuler((np.pi, 0.0, yaw))
 
 
+def turn_toward(current, target, max_angle: float):
+    """The orientation (xyzw quaternion) at most ``max_angle`` rad from ``current`` along the
+    shortest turn to ``target`` (spherical interpolation)."""
+    a, c = np.asarray(current, dtype=float), np.asarray(target, dtype=float)
+    dot = float(a @ c)
+    if dot < 0.0:
+        c, dot = -c, -dot
+    angle = 2.0 * np.arccos(min(1.0, dot))
+    if angle <= max_angle:
+        return tuple(c)
+    half, frac = angle / 2.0, max_angle / angle
+    mixed = (np.sin((1.0 - frac) * half) * a + np.sin(frac * half) * c) / np.sin(half)
+    return tuple(mixed / np.linalg.norm(mixed))
+
+
 class Panda:
     """A Panda on the table at the origin, with geared fingers."""
 
@@ -182,9 +197,14 @@ class Panda:
         return np.append(delta, gripper)
 
     def cartesian_to_action(
-        self, dpos: np.ndarray, dyaw: float, gripper: float
+        self, dpos: np.ndarray, dyaw: float, gripper: float, max_turn: float | None = None
     ) -> np.ndarray:
-        """Turn an end-effector command into a joint-delta action (damped IK)."""
+        """Turn an end-effector command into a joint-delta action (damped IK).
+
+        The hand is turned to point straight down (with the commanded yaw); ``max_turn`` (rad)
+        bounds that turn per step, so a tilted hand rights itself gradually and the IK step
+        stays small enough to hold the commanded position on the way.
+        """
         b = self.world.bullet
         dpos = np.asarray(dpos, dtype=float)
         norm = np.linalg.norm(dpos)
@@ -193,6 +213,9 @@ class Panda:
         dyaw = float(np.clip(dyaw, -MAX_YAW_STEP, MAX_YAW_STEP))
         target_pos = self.ee_position() + dpos
         target_orn = down_quaternion(b, self.ee_yaw() + dyaw)
+        if max_turn is not None:
+            current = b.getLinkState(self.body, EE_LINK, computeForwardKinematics=True)[5]
+            target_orn = turn_toward(current, target_orn, max_turn)
         q = self.joint_angles()
         solution = b.calculateInverseKinematics(
             self.body, EE_LINK, target_pos.tolist(), target_orn,

@@ -30,6 +30,7 @@ MAX_SPEED = 0.10  # m/s, end effector
 MAX_ACCEL = 0.25  # m/s^2: full speed after 0.4 s, and a stop from it within 2 cm
 MAX_YAW_RATE = 0.5  # rad/s
 MAX_YAW_ACCEL = 1.5  # rad/s^2
+MAX_TURN_RATE = 0.6  # rad/s: the hand's whole turn (yaw, and righting a tilted hand)
 MAX_JOINT_SPEED = 0.5  # rad/s, each arm joint
 SETTLE_SPEED = 0.01  # m/s: slower than this at a waypoint counts as settled
 ON_COURSE_COS = np.cos(np.radians(15.0))  # moving within this of the next phase's direction

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from aia_engine.sim.camera import SceneCamera, WristCamera
-from aia_engine.sim.panda import Panda
+from aia_engine.sim.panda import CONTROL_DT, Panda
 from aia_engine.sim.world import World
-from aia_engine.tasks.base import Task, limit_joint_speed
+from aia_engine.tasks.base import MAX_TURN_RATE, Task, limit_joint_speed
 from aia_engine.tasks.registry import make_task
 from aia_engine.tasks.stages import StageTracker
 
@@ -49,10 +49,13 @@ class StepResult:
 class TaskEnv:
     """One task in one physics server. ``reset(seed)`` rebuilds the scene deterministically."""
 
-    def __init__(self, task: str | Task, scene_camera: bool = False) -> None:
+    def __init__(self, task: str | Task, scene_camera: bool = False, wrist_camera: bool = True) -> None:
         self.task = make_task(task) if isinstance(task, str) else task
         self.world = World()
         self.scene_camera_enabled = scene_camera
+        # Without the wrist camera observations carry an empty image: for benchmarks of the
+        # task and its oracle, where rendering would be most of the cost.
+        self.wrist_camera_enabled = wrist_camera
         self.timings = StepTimings()
         self.seed: int | None = None
         self._build()
@@ -92,7 +95,7 @@ class TaskEnv:
 
     def observe(self) -> Observation:
         t0 = time.perf_counter()
-        rgb = self.wrist.render().rgb
+        rgb = self.wrist.render().rgb if self.wrist_camera_enabled else np.zeros((0, 0, 3), np.uint8)
         t1 = time.perf_counter()
         scene = self.scene.render().rgb if self.scene is not None else None
         t2 = time.perf_counter()
@@ -104,7 +107,9 @@ class TaskEnv:
         oracles' joint speed limit."""
         t0 = time.perf_counter()
         command = self.task.oracle()
-        action = self.robot.cartesian_to_action(command.dpos, command.dyaw, command.gripper)
+        action = self.robot.cartesian_to_action(
+            command.dpos, command.dyaw, command.gripper, max_turn=MAX_TURN_RATE * CONTROL_DT
+        )
         action[:7] = limit_joint_speed(action[:7])
         self.timings.ik = time.perf_counter() - t0
         return action
