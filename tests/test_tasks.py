@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+from aia_engine.sim.panda import CONTROL_DT
+from aia_engine.tasks.base import CORRECT_TRAJECTORY, MAX_JOINT_SPEED
 from aia_engine.tasks.env import TaskEnv
 from aia_engine.tasks.registry import task_names
-from aia_engine.tasks.base import CORRECT_TRAJECTORY
 from aia_engine.teach.demos import record_oracle_episode
 
 TASKS = task_names()
@@ -16,6 +17,15 @@ def env(request):
     env = TaskEnv(request.param)
     yield env
     env.close()
+
+
+@pytest.fixture(scope="module")
+def blind_env(env):
+    """The same task without cameras: the oracle never looks at images, and rendering would
+    be most of the cost of these 100-250-step episodes."""
+    blind = TaskEnv(env.task.name, wrist_camera=False)
+    yield blind
+    blind.close()
 
 
 def test_all_six_tasks_are_registered():
@@ -31,10 +41,14 @@ def test_stage_names_start_with_correct_trajectory(env):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_oracle_succeeds_and_stages_are_cumulative(env, seed):
+def test_oracle_succeeds_and_stages_are_cumulative(blind_env, seed):
+    env = blind_env
     ep = record_oracle_episode(env, seed)
     assert ep.success, f"{env.task.name} oracle failed on seed {seed}"
     assert ep.length <= env.max_steps
+    # RLBench's time scale (PutRubbishInBin ~153 steps at 20 Hz), at the oracles' joint speed.
+    assert 100 <= ep.length <= 250, f"{env.task.name} seed {seed}: {ep.length} steps"
+    assert np.abs(ep.actions[:, :7]).max() <= MAX_JOINT_SPEED * CONTROL_DT + 1e-6
     # Success implies the last stage (and so every stage).
     assert ep.stages_reached.all()
     # Cumulative: stage k reached implies stages < k reached, at every step ...
@@ -45,14 +59,13 @@ def test_oracle_succeeds_and_stages_are_cumulative(env, seed):
     assert (np.diff(ep.stages.astype(int), axis=0) >= 0).all()
 
 
-def test_same_seed_gives_identical_state_and_trajectory(env):
-    a = record_oracle_episode(env, 11)
-    b = record_oracle_episode(env, 11)
-    np.testing.assert_array_equal(a.frames[0], b.frames[0])
+def test_same_seed_gives_identical_state_and_trajectory(env, blind_env):
+    np.testing.assert_array_equal(env.reset(11).rgb, env.reset(11).rgb)
+    a = record_oracle_episode(blind_env, 11)
+    b = record_oracle_episode(blind_env, 11)
     np.testing.assert_array_equal(a.proprio, b.proprio)
     np.testing.assert_array_equal(a.actions, b.actions)
-    c = record_oracle_episode(env, 12)
-    assert not np.array_equal(a.frames[0], c.frames[0]), "different seeds should differ"
+    assert not np.array_equal(env.reset(11).rgb, env.reset(12).rgb), "different seeds should differ"
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -64,6 +77,7 @@ def test_first_wrist_frame_shows_the_target(env, seed):
         assert pixels >= 20, f"{env.task.name} seed {seed}: target body {body} covers {pixels} px"
 
 
-def test_oracle_takes_over_from_perturbed_states(env):
+def test_oracle_takes_over_from_perturbed_states(blind_env):
+    env = blind_env
     results = [record_oracle_episode(env, seed, perturb_steps=10 + 10 * seed).success for seed in range(4)]
     assert sum(results) >= 3, f"{env.task.name}: perturbed successes {results}"

@@ -53,8 +53,8 @@ class TaskEnv:
         self.task = make_task(task) if isinstance(task, str) else task
         self.world = World()
         self.scene_camera_enabled = scene_camera
-        # Without the wrist camera observations carry an empty image: for benchmarks of the
-        # task and its oracle, where rendering would be most of the cost.
+        # Without the wrist camera observations carry a black image: for benchmarks and tests
+        # of the task and its oracle, where rendering would be most of the cost.
         self.wrist_camera_enabled = wrist_camera
         self.timings = StepTimings()
         self.seed: int | None = None
@@ -95,7 +95,10 @@ class TaskEnv:
 
     def observe(self) -> Observation:
         t0 = time.perf_counter()
-        rgb = self.wrist.render().rgb if self.wrist_camera_enabled else np.zeros((0, 0, 3), np.uint8)
+        if self.wrist_camera_enabled:
+            rgb = self.wrist.render().rgb
+        else:
+            rgb = np.zeros((self.wrist.size, self.wrist.size, 3), np.uint8)
         t1 = time.perf_counter()
         scene = self.scene.render().rgb if self.scene is not None else None
         t2 = time.perf_counter()
