@@ -67,7 +67,7 @@ class PickAndLift(Task):
             return self.move_to([ee[0], ee[1], block[2] + HOVER], 1.0)
         if xy_error > 0.01 or abs(dyaw) > 0.08 or not self.settled(DOWN):
             # Align above the block and stop there first; only then descend.
-            height = block[2] + (HOVER if xy_error > 0.02 else max(ee[2] - block[2], 0.02))
+            height = block[2] + (HOVER if xy_error > 0.02 else np.clip(ee[2] - block[2], 0.02, HOVER))
             return self.move_to([block[0], block[1], height], 1.0, dyaw)
         if ee[2] - block[2] > 0.005 or not self.settled():
             return self.move_to(block, 1.0, dyaw)

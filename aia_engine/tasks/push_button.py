@@ -89,6 +89,6 @@ class PushButton(Task):
         closed = robot.gripper_opening() < 0.01
         if not closed or xy_error > 0.008 or not self.settled(DOWN):
             # Close the fingers into a pad, centre above the cap and stop; only then press.
-            height = HOVER if xy_error > 0.02 or not closed else max(ee[2] - top[2], 0.02)
+            height = HOVER if xy_error > 0.02 or not closed else np.clip(ee[2] - top[2], 0.02, HOVER)
             return self.move_to([top[0], top[1], top[2] + height], -1.0)
         return self.move_to(top + [0, 0, FINGERTIP_BELOW_EE - PRESS_DEPTH], -1.0)

@@ -161,7 +161,7 @@ class PutRubbishInBin(Task):
             return self.move_to([ee[0], ee[1], rubbish[2] + HOVER], 1.0)
         xy_error = np.linalg.norm(ee[:2] - rubbish[:2])
         if xy_error > 0.01 or abs(dyaw) > 0.08 or not self.settled(DOWN):
-            height = rubbish[2] + (HOVER if xy_error > 0.02 else max(ee[2] - rubbish[2], 0.02))
+            height = rubbish[2] + (HOVER if xy_error > 0.02 else np.clip(ee[2] - rubbish[2], 0.02, HOVER))
             return self.move_to([rubbish[0], rubbish[1], height], 1.0, dyaw)
         if ee[2] - rubbish[2] > 0.005 or not self.settled():
             return self.move_to(rubbish, 1.0, dyaw)

@@ -104,7 +104,7 @@ class TakeLidOffSaucepan(Task):
         xy_error = np.linalg.norm(ee[:2] - knob[:2])
         if xy_error > 0.01 or abs(dyaw) > 0.08 or not self.settled(DOWN):
             # Align above the knob and stop there first; only then descend.
-            height = knob[2] + (HOVER if xy_error > 0.02 else max(ee[2] - knob[2], 0.02))
+            height = knob[2] + (HOVER if xy_error > 0.02 else np.clip(ee[2] - knob[2], 0.02, HOVER))
             return self.move_to([knob[0], knob[1], height], 1.0, dyaw)
         if ee[2] - knob[2] > 0.005 or not self.settled():
             return self.move_to(knob, 1.0, dyaw)

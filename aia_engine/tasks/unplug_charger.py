@@ -136,7 +136,7 @@ class UnplugCharger(Task):
         if xy_error > 0.01 or abs(dyaw) > 0.05 or not self.settled(DOWN):
             # Turn, centre above the plug and stop first; the hand clears the wall only when
             # aligned.
-            height = grasp[2] + (HOVER if xy_error > 0.02 else max(ee[2] - grasp[2], 0.02))
+            height = grasp[2] + (HOVER if xy_error > 0.02 else np.clip(ee[2] - grasp[2], 0.02, HOVER))
             return self.move_to([grasp[0], grasp[1], height], 1.0, dyaw)
         if ee[2] - grasp[2] > 0.005 or not self.settled():
             return self.move_to(grasp, 1.0, dyaw)
