@@ -22,7 +22,7 @@ BIN_COLOUR = (0.3, 0.45, 0.75, 1.0)
 BIN_CLEARANCE = 0.20  # bin centre to rubbish: the hand can descend on the rubbish beside the bin
 HOVER = 0.10  # pre-grasp height above the rubbish centre
 OBSERVE_Z = 0.25  # "return to observe": the EE back up at this height with the rubbish
-CARRY_Z = 0.28  # carry height (above OBSERVE_Z so the proportional lift reaches it)
+CARRY_Z = 0.28  # carry height: the lift stops here, above OBSERVE_Z
 DROP_XY = 0.02  # release once the rubbish is this close to the bin's centre line
 
 
