@@ -125,7 +125,9 @@ class Panda:
         self._remember_step_start()
 
     def _remember_step_start(self) -> None:
-        self._step_start = (self.joint_angles(), self.ee_position(), self.ee_yaw())
+        self._step_start = (
+            self.joint_angles(), self.ee_position(), self.ee_yaw(), self.gripper_opening()
+        )
 
     # -- state -----------------------------------------------------------------------
 
@@ -158,6 +160,10 @@ class Panda:
     def ee_velocity(self) -> np.ndarray:
         """End-effector velocity over the last control step, m/s."""
         return (self.ee_position() - self._step_start[1]) / CONTROL_DT
+
+    def gripper_speed(self) -> float:
+        """How fast the fingers opened (+) or closed (-) over the last control step, m/s."""
+        return (self.gripper_opening() - self._step_start[3]) / CONTROL_DT
 
     def ee_yaw_rate(self) -> float:
         """End-effector yaw rate over the last control step, rad/s."""

@@ -33,6 +33,7 @@ MAX_YAW_ACCEL = 1.5  # rad/s^2
 MAX_TURN_RATE = 0.6  # rad/s: the hand's whole turn (yaw, and righting a tilted hand)
 MAX_JOINT_SPEED = 0.5  # rad/s, each arm joint
 SETTLE_SPEED = 0.01  # m/s: slower than this at a waypoint counts as settled
+FINGERS_SETTLED = 0.005  # m/s: fingers moving slower than this have finished their motion
 ON_COURSE_COS = np.cos(np.radians(15.0))  # moving within this of the next phase's direction
 DOWN = np.array([0.0, 0.0, -1.0])
 
@@ -169,6 +170,16 @@ class Task(ABC):
             return False
         direction = np.asarray(next_direction, dtype=float)
         return float(velocity @ direction) >= ON_COURSE_COS * speed * float(np.linalg.norm(direction))
+
+    def fingers_settled(self) -> bool:
+        """The fingers have finished opening or closing (or are held still by an object)."""
+        return abs(self.robot.gripper_speed()) < FINGERS_SETTLED
+
+    def gripper_busy(self) -> bool:
+        """The hand waits while its fingers finish closing or opening, as RLBench's gripper
+        actions finish before the arm moves on (once under way, the hand no longer waits)."""
+        resting = float(np.linalg.norm(self.robot.ee_velocity())) < SETTLE_SPEED
+        return resting and not self.fingers_settled()
 
     def after_step(self) -> None:
         """Called after each control step (e.g. to break a constraint pulled too hard)."""

@@ -59,6 +59,8 @@ class PickAndLift(Task):
         ee, block = robot.ee_position(), self._block()
         dyaw = grasp_yaw(robot.ee_yaw(), self.world.yaw(self.target))
         if robot.is_grasping(self.target):
+            if self.gripper_busy():  # the fingers still closing on it
+                return Command(np.zeros(3), 0.0, -1.0)
             return self.move_to([block[0], block[1], LIFT_Z + 0.05] + ee - block, -1.0)
         xy_error = np.linalg.norm(ee[:2] - block[:2])
         closed = robot.gripper_opening() < 2 * HALF - 0.004

@@ -87,8 +87,11 @@ class PushButton(Task):
         ee, top = robot.ee_position(), self._cap_top()
         xy_error = np.linalg.norm(ee[:2] - top[:2])
         closed = robot.gripper_opening() < 0.01
-        if not closed or xy_error > 0.008 or not self.settled(DOWN):
-            # Close the fingers into a pad, centre above the cap and stop; only then press.
-            height = HOVER if xy_error > 0.02 or not closed else np.clip(ee[2] - top[2], 0.02, HOVER)
+        if not closed or not self.fingers_settled():
+            # Close the fingers into a pad first, where the hand is.
+            return Command(np.zeros(3), 0.0, -1.0)
+        if xy_error > 0.008 or not self.settled(DOWN):
+            # Centre above the cap and stop; only then press.
+            height = HOVER if xy_error > 0.02 else np.clip(ee[2] - top[2], 0.02, HOVER)
             return self.move_to([top[0], top[1], top[2] + height], -1.0)
         return self.move_to(top + [0, 0, FINGERTIP_BELOW_EE - PRESS_DEPTH], -1.0)

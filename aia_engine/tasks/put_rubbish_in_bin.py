@@ -147,6 +147,8 @@ class PutRubbishInBin(Task):
         over_drop = self._over_bin(rubbish, margin=BIN_INNER - DROP_XY)
         if (over_drop and self.settled()) or self._rubbish_in_bin():
             return Command(np.zeros(3), 0.0, 1.0)
+        if ee[2] < OBSERVE_Z and self.gripper_busy():  # the fingers still closing on it
+            return Command(np.zeros(3), 0.0, -1.0)
         if ee[2] < OBSERVE_Z or not (over_drop or self.settled(goal - ee)):
             # Up to the observe height and stop there before heading for the bin.
             return self.move_to([ee[0], ee[1], CARRY_Z], -1.0)

@@ -96,6 +96,8 @@ class TakeLidOffSaucepan(Task):
         dyaw = grasp_yaw(robot.ee_yaw(), self.world.yaw(self.lid), np.pi)
         dyaw = wrist_safe_yaw(dyaw, robot.joint_angles()[6], np.pi)
         if robot.is_grasping(self.lid):
+            if self.gripper_busy():  # the fingers still closing on the knob
+                return Command(np.zeros(3), 0.0, -1.0)
             lid_z = self.world.position(self.lid)[2]
             return self.move_to([ee[0], ee[1], ee[2] + LIFT_Z + 0.03 - lid_z], -1.0)
         if robot.gripper_opening() < 2 * KNOB_HALF[1] - 0.004:

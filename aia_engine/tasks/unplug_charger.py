@@ -125,8 +125,11 @@ class UnplugCharger(Task):
         robot = self.robot
         ee, grasp = robot.ee_position(), self._grasp_point()
         if robot.is_grasping(self.charger):
-            # Pull along the wall normal, past the success distance.
+            # Pull along the wall normal, past the success distance, once the fingers have
+            # closed on the plug.
             goal = self.socket + self.normal * (UNPLUGGED + 0.03)
+            if self.gripper_busy():
+                return Command(np.zeros(3), 0.0, -1.0)
             return self.move_to(ee + goal - self.world.position(self.charger), -1.0)
         if robot.gripper_opening() < 2 * CHARGER_HALF[1] - 0.004:
             # Closed but not holding: open and back off upward.
