@@ -88,17 +88,25 @@ def test_turn_toward_bounds_the_turn_and_reaches_a_near_target():
 
 
 class _Robot:
-    def __init__(self, velocity):
+    def __init__(self, velocity, finger_speed=0.0):
         self.velocity = np.asarray(velocity, dtype=float)
+        self.finger_speed = finger_speed
 
     def ee_velocity(self):
         return self.velocity
 
+    def gripper_speed(self):
+        return self.finger_speed
+
+
+def _task(velocity, finger_speed=0.0) -> Task:
+    task = task_class("pick_and_lift")()
+    task.robot = _Robot(velocity, finger_speed)
+    return task
+
 
 def _settled(velocity, direction=None) -> bool:
-    task = task_class("pick_and_lift")()
-    task.robot = _Robot(velocity)
-    return Task.settled(task, direction)
+    return _task(velocity).settled(direction)
 
 
 def test_settled_means_stopped_or_already_on_the_next_phase():
@@ -107,6 +115,12 @@ def test_settled_means_stopped_or_already_on_the_next_phase():
     # Arriving diagonally is not settled for a descent; descending already is.
     assert not _settled([0.05, 0.0, -0.05], DOWN)
     assert _settled([0.001, 0.0, -0.05], DOWN)
+
+
+def test_the_hand_waits_at_rest_for_the_fingers_but_not_once_under_way():
+    assert _task([0.0, 0.0, 0.0], finger_speed=-0.05).gripper_busy()
+    assert not _task([0.0, 0.0, 0.0], finger_speed=-0.001).gripper_busy()
+    assert not _task([0.0, 0.0, 0.05], finger_speed=-0.05).gripper_busy()
 
 
 @pytest.mark.parametrize("name", task_names())
