@@ -26,8 +26,8 @@ TINY = ["--task", "push_button", "--method", "ceil", "--demos", "2", "--rounds",
         "--episodes-per-round", "2", "--eval-episodes", "1", "--workers", "1",
         "--pretrain-updates", "2", "--finetune-epochs", "1"]
 # Room for the demonstrations, the round-0 checkpoint (3.7 MB), its evaluation and the round-1
-# episodes, not for the round-1 checkpoint.
-SESSION_DISK = "4m"
+# episodes (up to 300 steps, ~0.4 MB each), not for the round-1 checkpoint.
+SESSION_DISK = "6m"
 
 
 @contextlib.contextmanager
