@@ -1,4 +1,11 @@
-"""Retraining between rounds: fine-tune on 20 demonstrations + 10 new episodes, timed.
+"""Retraining between rounds, and pre-training: is the studio's training budget long enough?
+
+``measure_pretrain``: BC on 20 demonstrations, processed as a method processes its round-0 data,
+for the session's pre-training updates and for ``long_factor`` times as many, scored on 6
+held-out demonstrations processed the same way. The budget is long enough when the short
+schedule's validation loss is within 5% of the long one's.
+
+``measure_retrain``: fine-tune on 20 demonstrations + 10 new episodes, timed.
 
 The previous round's policy is BC on the 20 demonstrations. The 10 new episodes stand in for a
 round of teaching: the oracle taking over from perturbed states (recovery behaviour the
@@ -20,6 +27,8 @@ from aia_engine.policy.fit import fit_policy
 from aia_engine.policy.train import evaluate_loss, train
 from aia_engine.tasks.env import TaskEnv
 from aia_engine.teach.demos import record_oracle_episode
+from aia_engine.teach.methods import method as method_named
+from aia_engine.teach.processing import build_training_set, pretraining_set
 
 
 def record(task: str, seeds, perturb: bool) -> list:
@@ -46,9 +55,6 @@ def measure_retrain(
     previous, _ = fit_policy(demos, TrainConfig(epochs=60, seed=0), val_fraction=0.0)
     episodes, weights = demos + teaching, None
     if method:
-        from aia_engine.teach.methods import method as method_named
-        from aia_engine.teach.processing import build_training_set
-
         training = build_training_set(demos, teaching, method_named(method))
         episodes, weights = training.episodes, training.weights
     data = SequenceDataset(episodes, weights, proprio_norm=previous.proprio_norm, action_norm=previous.action_norm)
@@ -69,6 +75,33 @@ def measure_retrain(
         "episodes": {"demos": len(demos), "teaching": len(teaching), "held_out": len(held_out)},
         "frames": data.total_frames,
         "val_loss_before": before,
+        "runs": runs,
+        "short_vs_long": runs["short"]["val_loss"] / runs["long"]["val_loss"],
+    }
+
+
+def measure_pretrain(task: str = "pick_and_lift", updates: int = 500, long_factor: int = 2, method: str = "ceil") -> dict:
+    """Pre-training for ``updates`` updates (as a session counts them: batches of the default
+    size over the demonstrations) against ``long_factor`` times as many, from the same seed."""
+    processing = method_named(method)
+    demos, weights = pretraining_set(record(task, range(0, 20), perturb=False), processing)
+    held_out, _ = pretraining_set(record(task, range(200, 206), perturb=False), processing)
+    batches = -(-len(demos) // TrainConfig().batch_size)
+    runs = {}
+    for name, wanted in (("short", updates), ("long", updates * long_factor)):
+        epochs = max(1, -(-wanted // batches))
+        t0 = time.perf_counter()
+        checkpoint, report = fit_policy(demos, TrainConfig(epochs=epochs, seed=0), weights=weights, val_fraction=0.0)
+        seconds = time.perf_counter() - t0
+        val = SequenceDataset(held_out, proprio_norm=checkpoint.proprio_norm, action_norm=checkpoint.action_norm)
+        runs[name] = {"updates": epochs * batches, "epochs": epochs, "seconds": round(seconds, 1),
+                      "train_loss": report.train_loss[-1], "val_loss": evaluate_loss(checkpoint.policy, val)}
+    return {
+        "task": task,
+        "method": method,
+        "episodes": {"demos": len(demos), "held_out": len(held_out)},
+        "frames": int(sum(ep.length for ep in demos)),
+        "batch_size": TrainConfig().batch_size,
         "runs": runs,
         "short_vs_long": runs["short"]["val_loss"] / runs["long"]["val_loss"],
     }

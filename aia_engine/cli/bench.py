@@ -9,9 +9,10 @@ from pathlib import Path
 
 from aia_engine import limits
 from aia_engine.cli.common import (
-    CliError, _all_tasks, _paper_results, _write_json, console, count, err_console, method_name,
+    CliError, _all_tasks, _paper_results, _write_json, console, count, err_console, method_name, output_file,
     positive_float, seed_int, task_name, teacher_name,
 )
+from aia_engine.data.session import SessionSpec
 
 
 def cmd_bench_step(args: argparse.Namespace) -> int:
@@ -119,6 +120,21 @@ def cmd_bench_retrain(args: argparse.Namespace) -> int:
         f"{short['seconds']:.0f} s, validation loss {short['val_loss']:.4f}; {long['epochs']} epochs in "
         f"{long['seconds']:.0f} s, {long['val_loss']:.4f}; short/long {r['short_vs_long']:.3f} "
         f"(before fine-tuning {r['val_loss_before']:.4f})"
+    )
+    _write_json(args.json, r)
+    return 0
+
+
+def cmd_bench_pretrain(args: argparse.Namespace) -> int:
+    from aia_engine.bench.retrain import measure_pretrain
+
+    r = measure_pretrain(args.task, updates=args.updates, long_factor=args.long_factor, method=args.method)
+    short, long = r["runs"]["short"], r["runs"]["long"]
+    console.print(
+        f"{r['task']}: pre-training on {r['episodes']['demos']} demonstrations as {r['method']} processes them "
+        f"({r['frames']} frames, batches of {r['batch_size']}): {short['updates']} updates in {short['seconds']:.0f} s, "
+        f"validation loss {short['val_loss']:.4f}; {long['updates']} updates in {long['seconds']:.0f} s, "
+        f"{long['val_loss']:.4f}; short/long {r['short_vs_long']:.3f}"
     )
     _write_json(args.json, r)
     return 0
@@ -504,6 +520,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     rt.add_argument("--method", type=method_name, help="process the episodes as this method does (e.g. aia)")
     rt.add_argument("--json", help="also write the figures to this JSON file")
     rt.set_defaults(func=cmd_bench_retrain)
+    pt = bench_sub.add_parser("pretrain", help="pre-training loss: the session's updates against a longer schedule")
+    pt.add_argument("--task", type=task_name, default="pick_and_lift")
+    pt.add_argument("--updates", type=count(limits.MAX_PRETRAIN_UPDATES), default=SessionSpec.pretrain_updates,
+                    help="updates of the short schedule (default: a session's, %(default)s)")
+    pt.add_argument("--long-factor", type=count(limits.MAX_RETRAIN_FACTOR), default=2,
+                    help=f"the long schedule's multiple (1-{limits.MAX_RETRAIN_FACTOR})")
+    pt.add_argument("--method", type=method_name, default="ceil", help="process the demonstrations as this method does")
+    pt.add_argument("--json", type=output_file, help="also write the figures to this JSON file")
+    pt.set_defaults(func=cmd_bench_pretrain)
     oracle = bench_sub.add_parser("oracle", help="oracle success, plain and from perturbed states")
     oracle.add_argument("--task", type=task_name, action="append", help="task (repeatable; default all)")
     oracle.add_argument("--episodes", type=count(limits.MAX_EVAL_EPISODES), default=50,
