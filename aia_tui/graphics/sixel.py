@@ -1,56 +1,155 @@
 """Sixel encoding (DEC graphics, supported by xterm -ti vt340, foot, WezTerm, mlterm, Windows
 Terminal, and tmux built with sixel support).
 
-The palette is fixed (a 6x6x6 cube, 216 registers) so no per-frame colour search is needed;
-each band of six pixel rows is written colour by colour, with run-length compression.
+Each frame gets its own palette of at most 256 registers. Sixel colours are whole percents, so
+pixels are first rounded to percent RGB; a frame with at most 256 such colours (the simulator's
+flat-shaded views have a few hundred at most) is shown with exactly those, and a frame with more
+is reduced by median cut. Each band of six pixel rows is then written colour by colour, with
+run-length compression.
 """
 
 from __future__ import annotations
 
-import re
+import heapq
 
 import numpy as np
 
 from aia_tui.graphics.image import resample
 
-_LEVELS = 6
-_COLOURS = list(np.ndindex(_LEVELS, _LEVELS, _LEVELS))
-_PALETTE = "".join(
-    f"#{i};2;{round(r * 100 / 5)};{round(g * 100 / 5)};{round(b * 100 / 5)}" for i, (r, g, b) in enumerate(_COLOURS)
-).encode()
-_RUN = re.compile(rb"(.)\1{3,}")
+MAX_REGISTERS = 256
+_PERCENT_LEVELS = 101
+_BLANK = ord("?")  # the sixel with no pixel set
 
 
-def _compress(row: bytes) -> bytes:
-    return _RUN.sub(lambda m: b"!%d%c" % (len(m.group(0)), m.group(1)[0]), row)
+def to_percent(rgb: np.ndarray) -> np.ndarray:
+    """Each 0-255 channel as the nearest whole percent (0-100), the precision sixel colours have."""
+    return ((rgb.astype(np.uint16) * 100 + 127) // 255).astype(np.uint8)
 
 
-def palette_index(rgb: np.ndarray) -> np.ndarray:
-    """The cube register (0-215) of each pixel."""
-    q = (rgb.astype(np.uint16) * _LEVELS) >> 8
-    return (q[..., 0] * 36 + q[..., 1] * 6 + q[..., 2]).astype(np.int64)
+def _distinct(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct values of a 1-d array in order, and how often each occurs (a sort: faster
+    here than ``np.unique``)."""
+    ordered = np.sort(values)
+    first = np.empty(ordered.size, bool)
+    first[0] = True
+    np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+    starts = np.flatnonzero(first)
+    return ordered[starts], np.diff(starts, append=ordered.size)
+
+
+def _box(colours: np.ndarray, weights: np.ndarray, members: np.ndarray, order: int) -> tuple:
+    """A median-cut box as a heap entry: largest weighted squared error first, ties by creation."""
+    points, w = colours[members], weights[members]
+    mean = (points * w[:, None]).sum(0) / w.sum()
+    spread = ((points - mean) ** 2 * w[:, None]).sum(0)
+    return -float(spread.sum()), order, int(np.argmax(spread)), members
+
+
+def median_cut(colours: np.ndarray, weights: np.ndarray, size: int) -> np.ndarray:
+    """The box (0..size-1) of each colour: the box with the largest weighted squared error is cut
+    at the weighted median of its widest channel until there are ``size`` boxes.
+
+    ``colours`` is (n, 3), ``weights`` its pixel counts; deterministic for given inputs.
+    """
+    colours = colours.astype(np.float64)
+    weights = weights.astype(np.float64)
+    heap = [_box(colours, weights, np.arange(len(colours)), 0)]
+    done, made = [], 1
+    while heap and len(heap) + len(done) < size:
+        error, _, channel, members = heapq.heappop(heap)
+        if error == 0.0:  # one colour, or all alike: cannot be cut
+            done.append(members)
+            continue
+        members = members[np.argsort(colours[members, channel], kind="stable")]
+        half = np.cumsum(weights[members])
+        cut = int(np.searchsorted(half, half[-1] / 2))
+        cut = min(max(cut, 1), len(members) - 1)
+        values = colours[members, channel]
+        if values[cut] == values[cut - 1]:  # keep equal values together: move the cut to a change
+            changes = np.flatnonzero(np.diff(values)) + 1
+            cut = int(changes[np.argmin(np.abs(changes - cut))])
+        for part in (members[:cut], members[cut:]):
+            heapq.heappush(heap, _box(colours, weights, part, made))
+            made += 1
+    labels = np.empty(len(colours), np.int64)
+    for label, members in enumerate(done + [entry[3] for entry in sorted(heap, key=lambda e: e[1])]):
+        labels[members] = label
+    return labels
+
+
+def adaptive_palette(rgb: np.ndarray, size: int = MAX_REGISTERS) -> tuple[np.ndarray, np.ndarray]:
+    """A palette made for ``rgb`` (k <= size registers, percent RGB, uint8 (k, 3)) and each
+    pixel's register (H, W)."""
+    percent = to_percent(rgb).astype(np.int32)
+    code = ((percent[..., 0] * _PERCENT_LEVELS + percent[..., 1]) * _PERCENT_LEVELS + percent[..., 2]).ravel()
+    present, counts = _distinct(code)
+    colours = np.stack(np.unravel_index(present, (_PERCENT_LEVELS,) * 3), -1)
+    pixel_colour = np.searchsorted(present, code).reshape(rgb.shape[:2])
+    if len(present) <= size:
+        return colours.astype(np.uint8), pixel_colour
+    labels = median_cut(colours, counts, size)
+    weights = counts.astype(np.float64)
+    totals = np.bincount(labels, weights)
+    palette = np.stack([np.bincount(labels, weights * colours[:, c]) / totals for c in range(3)], -1)
+    return np.rint(palette).astype(np.uint8), labels[pixel_colour]
+
+
+def run_length(rows: np.ndarray) -> list[bytes]:
+    """Each row of sixel characters (m, W) with runs of four or more as ``!count char`` and the
+    trailing blank sixels (``?``) left out, all rows at once."""
+    count, width = rows.shape
+    flat = rows.ravel()
+    run_start = np.empty(flat.size, bool)
+    np.not_equal(flat[1:], flat[:-1], out=run_start[1:])
+    run_start[::width] = True
+    starts = np.flatnonzero(run_start)
+    lengths = np.diff(starts, append=flat.size)
+    values, row_of = flat[starts], starts // width
+    last_in_row = np.append(row_of[1:] != row_of[:-1], True)
+    kept = ~(last_in_row & (values == _BLANK))
+    starts, lengths, values, row_of = starts[kept], lengths[kept], values[kept], row_of[kept]
+    # One token per run, as up to `slots` characters: the run itself, or '!', the count, the character.
+    digits = len(str(width))
+    slots = digits + 2
+    long_run = lengths >= 4
+    tokens = np.repeat(values[:, None], slots, axis=1)
+    used = np.arange(slots) < lengths[:, None]
+    tokens[long_run, 0] = ord("!")
+    powers = 10 ** np.arange(digits - 1, -1, -1)
+    tokens[long_run, 1:-1] = ord("0") + (lengths[long_run, None] // powers) % 10
+    used[long_run, 0] = used[long_run, -1] = True
+    used[long_run, 1:-1] = lengths[long_run, None] >= powers  # no leading zeros
+    data = tokens[used].tobytes()
+    row_ends = np.cumsum(np.bincount(row_of, used.sum(1), minlength=count).astype(np.int64))
+    row_starts = np.concatenate(([0], row_ends[:-1]))
+    return [data[a:b] for a, b in zip(row_starts.tolist(), row_ends.tolist())]
 
 
 def encode_sixel(rgb: np.ndarray, width_px: int, height_px: int) -> str:
     """``rgb`` scaled to ``width_px`` x ``height_px`` as one sixel sequence (DCS ... ST)."""
+    palette, pixel_register = adaptive_palette(resample(rgb, height_px, width_px))
+    registers = len(palette)
     bands = -(-height_px // 6)
-    index = np.full((bands * 6, width_px), -1, np.int64)
-    index[:height_px] = palette_index(resample(rgb, height_px, width_px))
-    index = index.reshape(bands, 6, width_px)
-    # bits[band, colour, x]: which of the band's six rows show that colour in column x.
-    bits = np.zeros((bands, len(_COLOURS) + 1, width_px), np.uint8)
-    band_ids, columns = np.ogrid[:bands, :width_px]
+    index = np.full((bands * 6, width_px), registers, np.int64)  # register `registers`: below the image
+    index[:height_px] = pixel_register
+    band_register = (np.arange(bands * 6)[:, None] // 6) * (registers + 1) + index
+    # One sixel row per (band, register) that appears, in band then register order.
+    present, _ = _distinct(band_register.ravel())
+    row = np.searchsorted(present, band_register)
+    bits = np.zeros((len(present), width_px), np.uint8)
+    columns = np.arange(width_px)
     for k in range(6):
-        bits[band_ids, index[:, k], columns] |= np.uint8(1 << k)
-    rows = (bits[:, :-1] + 63).reshape(-1, width_px)
-    present = np.flatnonzero(bits[:, :-1].any(axis=2).ravel()).tolist()
-    out = [b'\x1bP0;1;0q"1;1;%d;%d' % (width_px, height_px), _PALETTE]
+        bits[row[k::6], columns] |= np.uint8(1 << k)
+    band_of, register_of = np.divmod(present, registers + 1)
+    drawn = register_of < registers
+    definitions = b"".join(b"#%d;2;%d;%d;%d" % (i, r, g, b) for i, (r, g, b) in enumerate(palette.tolist()))
+    out = [b'\x1bP0;1;0q"1;1;%d;%d' % (width_px, height_px), definitions]
     band_now = 0
-    for flat in present:
-        band, colour = divmod(flat, len(_COLOURS))
+    encoded = run_length(bits[drawn] + np.uint8(_BLANK))
+    for band, register, data in zip(band_of[drawn].tolist(), register_of[drawn].tolist(), encoded):
         if band != band_now:
             out.append(b"-" * (band - band_now))
             band_now = band
-        out.append(b"#%d%s$" % (colour, _compress(rows[flat].tobytes())))
+        out.append(b"#%d%s$" % (register, data))
     out.append(b"\x1b\\")
     return b"".join(out).decode("ascii")
