@@ -39,7 +39,7 @@ from aia_tui.graphics.bench import SCENE_BOX, WRIST_BOX, measure_encoders, termi
 from aia_tui.graphics.detect import Capabilities, choose_mode, next_mode, parse_replies
 from aia_tui.graphics.halfblock import HalfBlockEncoder, xterm256
 from aia_tui.graphics.image import fit_cells, resample
-from aia_tui.graphics.sixel import palette_index
+from aia_tui.graphics.sixel import adaptive_palette
 from aia_tui.sessions import episode_controls, list_sessions
 from aia_tui.settings import Settings
 
@@ -183,10 +183,10 @@ def test_sixel_draws_every_pixel_in_its_palette_colour():
     rgb = gradient(40, 30)
     picture = encode(rgb, "sixel", 6, 4, cell_px=(5, 10))
     drawn, palette = decode_sixel(picture.escape)
-    expected = palette_index(resample(rgb, 40, 30))
+    expected_palette, expected = adaptive_palette(resample(rgb, 40, 30))
     assert drawn.shape == expected.shape == (40, 30)
     assert (drawn == expected).all()
-    assert palette[215] == (100, 100, 100) and palette[0] == (0, 0, 0)
+    assert palette == {i: tuple(colour) for i, colour in enumerate(expected_palette.tolist())}
 
 
 def test_kitty_sends_the_frame_compressed_in_chunks():

@@ -61,8 +61,8 @@ def median_cut(colours: np.ndarray, weights: np.ndarray, size: int) -> np.ndarra
             done.append(members)
             continue
         members = members[np.argsort(colours[members, channel], kind="stable")]
-        half = np.cumsum(weights[members])
-        cut = int(np.searchsorted(half, half[-1] / 2))
+        weight_so_far = np.cumsum(weights[members])
+        cut = int(np.searchsorted(weight_so_far, weight_so_far[-1] / 2, side="right"))
         cut = min(max(cut, 1), len(members) - 1)
         values = colours[members, channel]
         if values[cut] == values[cut - 1]:  # keep equal values together: move the cut to a change
