@@ -37,11 +37,14 @@ def _distinct(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ordered[starts], np.diff(starts, append=ordered.size)
 
 
-def _box(colours: np.ndarray, weights: np.ndarray, members: np.ndarray, order: int) -> tuple:
-    """A median-cut box as a heap entry: largest weighted squared error first, ties by creation."""
-    points, w = colours[members], weights[members]
-    mean = (points * w[:, None]).sum(0) / w.sum()
-    spread = ((points - mean) ** 2 * w[:, None]).sum(0)
+def _box(moments: np.ndarray, members: np.ndarray, order: int) -> tuple:
+    """A median-cut box as a heap entry: largest weighted squared error first, ties by creation.
+
+    ``moments`` holds each colour's weight w, w*c and w*c*c per channel c."""
+    if len(members) == 1:
+        return 0.0, order, 0, members
+    total = moments[members].sum(0)
+    spread = total[4:] - total[1:4] ** 2 / total[0]
     return -float(spread.sum()), order, int(np.argmax(spread)), members
 
 
@@ -52,27 +55,21 @@ def median_cut(colours: np.ndarray, weights: np.ndarray, size: int) -> np.ndarra
     ``colours`` is (n, 3), ``weights`` its pixel counts; deterministic for given inputs.
     """
     colours = colours.astype(np.float64)
-    weights = weights.astype(np.float64)
-    heap = [_box(colours, weights, np.arange(len(colours)), 0)]
-    done, made = [], 1
-    while heap and len(heap) + len(done) < size:
-        error, _, channel, members = heapq.heappop(heap)
-        if error == 0.0:  # one colour, or all alike: cannot be cut
-            done.append(members)
-            continue
+    weights = weights.astype(np.float64)[:, None]
+    moments = np.concatenate([weights, weights * colours, weights * colours**2], axis=1)
+    heap = [_box(moments, np.arange(len(colours)), 0)]
+    made = 1
+    while len(heap) < size and heap[0][0] < 0:  # stop when every box is a single colour
+        _, _, channel, members = heapq.heappop(heap)
         members = members[np.argsort(colours[members, channel], kind="stable")]
-        weight_so_far = np.cumsum(weights[members])
+        weight_so_far = np.cumsum(weights[members, 0])
         cut = int(np.searchsorted(weight_so_far, weight_so_far[-1] / 2, side="right"))
         cut = min(max(cut, 1), len(members) - 1)
-        values = colours[members, channel]
-        if values[cut] == values[cut - 1]:  # keep equal values together: move the cut to a change
-            changes = np.flatnonzero(np.diff(values)) + 1
-            cut = int(changes[np.argmin(np.abs(changes - cut))])
         for part in (members[:cut], members[cut:]):
-            heapq.heappush(heap, _box(colours, weights, part, made))
+            heapq.heappush(heap, _box(moments, part, made))
             made += 1
     labels = np.empty(len(colours), np.int64)
-    for label, members in enumerate(done + [entry[3] for entry in sorted(heap, key=lambda e: e[1])]):
+    for label, (_, _, _, members) in enumerate(sorted(heap, key=lambda entry: entry[1])):
         labels[members] = label
     return labels
 
