@@ -16,8 +16,10 @@ from aia_tui.graphics.sixel import MAX_REGISTERS, adaptive_palette, encode_sixel
 
 IMAGES = Path(__file__).resolve().parents[1] / "docs" / "images"
 TASKS = sorted(path.name[: -len("_wrist.png")] for path in IMAGES.glob("*_wrist.png"))
-# The pixel sizes the teach screen gives the views at 100x30 cells of 10x20 px (graphics/bench.py).
+# The pixel sizes the teach screen gives the views at 100x30 cells of 10x20 px (graphics/bench.py),
+# and smaller ones, where area averaging makes colours the frame did not have.
 VIEW_PX = {"wrist": (260, 260), "scene": (380, 280)}
+SMALL_VIEW_PX = {"wrist": (80, 80), "scene": (120, 90)}
 TABLE = (148, 124, 95)  # the scene's wooden table
 
 
@@ -81,11 +83,12 @@ def test_the_task_frames_are_in_the_checkout():
     assert len(TASKS) == 6
 
 
+@pytest.mark.parametrize("sizes", [VIEW_PX, SMALL_VIEW_PX], ids=["teach", "small"])
 @pytest.mark.parametrize("camera", ["wrist", "scene"])
 @pytest.mark.parametrize("task", TASKS)
-def test_frame_palette_cuts_the_colour_error_at_least_threefold(task, camera):
+def test_frame_palette_cuts_the_colour_error_at_least_threefold(task, camera, sizes):
     rgb = view(task, camera)
-    width, height = VIEW_PX[camera]
+    width, height = sizes[camera]
     source = resample(rgb, height, width)  # the pixels the encoder is asked to show
     shown, drawn, palette = decode_sixel(encode_sixel(rgb, width, height))
     assert drawn.all() and len(palette) <= MAX_REGISTERS
