@@ -12,7 +12,7 @@ import pytest
 
 from aia_tui.graphics import encode
 from aia_tui.graphics.image import resample
-from aia_tui.graphics.sixel import MAX_REGISTERS, adaptive_palette, encode_sixel, median_cut
+from aia_tui.graphics.sixel import MAX_REGISTERS, adaptive_palette, encode_sixel, median_cut, run_length
 
 IMAGES = Path(__file__).resolve().parents[1] / "docs" / "images"
 TASKS = sorted(path.name[: -len("_wrist.png")] for path in IMAGES.glob("*_wrist.png"))
@@ -155,3 +155,9 @@ def test_adaptive_palette_of_a_tiny_frame():
     palette, registers = adaptive_palette(frame, size=2)
     assert registers.tolist() == [[1, 0], [1, 0]]  # black and the table share a register
     assert palette.tolist() == [[29, 24, 18], [100, 0, 0]]  # their pixel-weighted mean, rounded
+
+
+def test_run_length_codes_runs_of_four_or_more_and_drops_trailing_blanks():
+    rows = np.frombuffer(b"@@@@@??A??" b"?????????~" b"~~~@@@@@@@", np.uint8).reshape(3, 10)
+    assert run_length(rows) == [b"!5@??A", b"!9?~", b"~~~!7@"]
+    assert run_length(np.full((1, 1234), ord("~"), np.uint8)) == [b"!1234~"]
