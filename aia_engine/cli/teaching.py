@@ -45,7 +45,7 @@ def cmd_sessions(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     from aia_engine.data.locations import sessions_dir
-    from aia_engine.data.session import Session, SessionError
+    from aia_engine.data.session import Session, SessionError, UnfinishedCreationError
 
     root = sessions_dir(args.sessions_dir)
     table = Table(title=f"Sessions in {literal(root)}", title_justify="left")
@@ -55,6 +55,9 @@ def cmd_sessions(args: argparse.Namespace) -> int:
         try:
             session = Session.open(path)
             state = session.state()
+        except UnfinishedCreationError as exc:
+            table.add_row(literal(path.name), "", "", "", "", "", f"[yellow]{literal(exc)}[/]")
+            continue
         except (SessionError, AiaError) as exc:
             table.add_row(literal(path.name), "", "", "", "", "", f"[red]unreadable: {literal(exc)}[/]")
             continue
@@ -82,6 +85,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         session = create_session(spec, args.session, args.sessions_dir)
     except DiskFullError as exc:
         raise CliError(f"cannot create the session: {exc}; free some space and run it again") from None
+    if session.took_over:
+        console.print(literal(session.took_over), highlight=False)
     console.print(f"session {literal(session.path)}", highlight=False)
     return _drive(session)
 

@@ -3,7 +3,10 @@
 A reader sees either the old file or the complete new one, never a torn write. A failed write
 removes its temporary file; a crash leaves at most a ``*.tmp-PID`` file behind, which readers
 ignore and the next write of the same file removes (its process is gone). A full disk raises
-``DiskFullError`` naming the file, with nothing half-written left.
+``DiskFullError`` naming the file, with nothing half-written left. The temporary is created new
+(``O_EXCL | O_NOFOLLOW``), so a link planted under its name is never written through; the rename
+replaces a link at ``path`` itself, never its target. Given ``inside`` (the session), the
+directories from there down to ``path`` are checked not to be links.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
+from aia_engine.data.safe_paths import create_exclusive, make_directories_inside, real_directories, remove_empty_directories
 from aia_engine.errors import AiaError
 
 TMP_MARK = ".tmp-"
@@ -33,12 +37,19 @@ def is_disk_full(exc: OSError) -> bool:
     return exc.errno in NO_SPACE
 
 
-def write_atomic(path: Path, write: Callable[[BinaryIO], None]) -> None:
+def write_atomic(path: Path, write: Callable[[BinaryIO], None], inside: Path | None = None) -> None:
     path = Path(path)
+    if inside is not None:
+        real_directories(inside, path.parent)
     remove_dead_temporaries(path)
     tmp = path.with_name(f"{path.name}{TMP_MARK}{os.getpid()}")
     try:
-        with open(tmp, "wb") as f:
+        try:
+            fd = create_exclusive(tmp)
+        except FileExistsError:  # left by a dead process that had this pid, or planted: never reused
+            tmp.unlink()
+            fd = create_exclusive(tmp)
+        with os.fdopen(fd, "wb") as f:
             write(f)
             f.flush()
             os.fsync(f.fileno())
@@ -51,8 +62,21 @@ def write_atomic(path: Path, write: Callable[[BinaryIO], None]) -> None:
     fsync_dir(path.parent)
 
 
-def write_bytes_atomic(path: Path, data: bytes) -> None:
-    write_atomic(path, lambda f: f.write(data))
+def write_bytes_atomic(path: Path, data: bytes, inside: Path | None = None) -> None:
+    write_atomic(path, lambda f: f.write(data), inside)
+
+
+def write_bytes_inside(root: Path, relative: str | Path, data: bytes) -> Path:
+    """Write ``root/relative`` atomically, making its missing directories (never through a link);
+    a write that fails removes the directories it made, so nothing is left half-made."""
+    path = Path(root) / relative
+    made = make_directories_inside(root, path.parent)
+    try:
+        write_bytes_atomic(path, data, inside=root)
+    except BaseException:
+        remove_empty_directories(made)
+        raise
+    return path
 
 
 def temporary_owner(path: Path) -> int | None:

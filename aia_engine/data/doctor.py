@@ -14,12 +14,19 @@ line, cuts the journal back to just before it; that work and everything after it
 quarantine and `aia resume` redoes it (seeds are fixed by position: the same scenes come back).
 An evaluation record feeds nothing: a damaged one drops only its event and the finished mark,
 and resume evaluates that round again. A repeated event keeps its first line.
+
+Only regular files are opened: a FIFO, a device or a link in place of a session file is reported
+(and a work file moved aside like a damaged one), never read. A link among the directories the
+studio writes into cannot be repaired here: it is reported, and repair refuses the session. A
+repair either completes or changes nothing: files are moved aside first (undone if a move fails),
+then the journal is rewritten (the moves undone if that fails).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import stat
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,10 +35,15 @@ from aia_engine.data.atomic import TMP_MARK, write_bytes_atomic
 from aia_engine.data.episode import load_episode
 from aia_engine.data.journal import LOCATORS, parse_event, split_lines
 from aia_engine.data.lock import LOCK_NAME, SessionLock, describe_holder
-from aia_engine.data.session import DESCRIPTION, JOURNAL, Session, SessionError, work_file
+from aia_engine.data.safe_paths import (
+    NotRegularFileError, kind_of, make_directories_inside, read_regular, remove_empty_directories,
+)
+from aia_engine.data.session import (
+    DESCRIPTION, JOURNAL, WORK_DIRS, WRITTEN_UNDER_LOCK, Session, SessionError, UnfinishedCreationError,
+    unfinished_creation, work_file,
+)
 from aia_engine.errors import AiaError
 
-WORK_DIRS = ("episodes", "checkpoints", "evals")
 QUARANTINE = "quarantine"
 MISSING = "missing"
 
@@ -81,9 +93,14 @@ def examine(path: Path, check_lock: bool = True) -> Examination:
     path = Path(path)
     if not path.is_dir():
         raise DoctorError(f"{path} is not a directory")
-    if not (path / DESCRIPTION).exists() and not (path / JOURNAL).exists():
+    remains = unfinished_creation(path)
+    if remains:
+        raise DoctorError(f"{UnfinishedCreationError(path, remains)}; nothing was saved in it, so there is "
+                          "nothing to repair")
+    if not os.path.lexists(path / DESCRIPTION) and not os.path.lexists(path / JOURNAL):
         raise DoctorError(f"{path} is not a session directory (no {DESCRIPTION}, no {JOURNAL})")
     exam = Examination(path)
+    _check_links(exam)
     _check_description(exam)
     if check_lock:
         _check_lock(exam)
@@ -96,7 +113,25 @@ def _add(exam: Examination, file: str, problem: str, advice: str, fix: Fix | Non
     exam.findings.append(Finding(file, problem, advice, fix))
 
 
-# -- session description and lock -------------------------------------------------------------
+# -- links, session description and lock ------------------------------------------------------
+
+
+def _check_links(exam: Examination) -> None:
+    """A link where the studio writes (or a file where a work folder belongs) is reported; it
+    cannot be repaired here, and repair and resume refuse the session while it is there."""
+    for name in (DESCRIPTION, LOCK_NAME, *WRITTEN_UNDER_LOCK):
+        path = exam.session / name
+        try:
+            mode = os.lstat(path).st_mode
+        except FileNotFoundError:
+            continue
+        if stat.S_ISLNK(mode):
+            _add(exam, name, f"{name} is a symbolic link to {os.readlink(path)}",
+                 "the studio never reads or writes through a link in a session, so nothing is repaired or "
+                 "resumed while it is there: replace the link with a copy of what it points to, or remove it")
+        elif name not in (DESCRIPTION, LOCK_NAME, JOURNAL) and not stat.S_ISDIR(mode):
+            _add(exam, name, f"{name} is {kind_of(mode)}, where the session keeps a folder",
+                 "move it out of the session; the folder is made anew")
 
 
 def _check_description(exam: Examination) -> None:
@@ -109,6 +144,16 @@ def _check_description(exam: Examination) -> None:
 
 def _check_lock(exam: Examination) -> None:
     lock = SessionLock(exam.session)
+    try:
+        mode = os.lstat(lock.path).st_mode
+    except FileNotFoundError:
+        return
+    if stat.S_ISLNK(mode):
+        return  # reported with the links
+    if not stat.S_ISREG(mode):
+        _add(exam, LOCK_NAME, f"{LOCK_NAME} is {kind_of(mode)}, not a lock file",
+             "move it out of the session; the next writer makes the lock file anew")
+        return
     holder = lock.holder()
     if holder is None:
         return
@@ -128,10 +173,15 @@ def _check_lock(exam: Examination) -> None:
 
 def _check_journal(exam: Examination) -> None:
     try:
-        raw = (exam.session / JOURNAL).read_bytes()
+        raw = read_regular(exam.session / JOURNAL)
     except FileNotFoundError:
         _add(exam, JOURNAL, f"{JOURNAL} is missing", "without the journal nothing says which work was "
              "done: restore it from a backup")
+        return
+    except NotRegularFileError as exc:
+        if exc.kind != "a symbolic link":  # links are reported with the links
+            _add(exam, JOURNAL, f"{JOURNAL} is {exc.kind}, not a regular file",
+                 "without the journal nothing says which work was done: restore it from a backup")
         return
     except OSError as exc:
         _add(exam, JOURNAL, f"{JOURNAL} cannot be read ({exc.strerror})",
@@ -192,8 +242,14 @@ def _check_work_file(exam: Examination, i: int, event: dict) -> None:
 
 def _file_problem(file: Path, event: dict) -> str | None:
     """What is wrong with the file of ``event`` (None: it loads and matches its event)."""
-    if not file.exists():
+    try:
+        mode = os.lstat(file).st_mode
+    except FileNotFoundError:
         return MISSING
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror})"
+    if not stat.S_ISREG(mode):
+        return f"is {kind_of(mode)}, not a regular file"
     try:
         if event["event"] in ("demo_saved", "episode_saved"):
             episode = load_episode(file)
@@ -205,7 +261,7 @@ def _file_problem(file: Path, event: dict) -> str | None:
 
             load_checkpoint(file)
         else:
-            record = json.loads(file.read_bytes())
+            record = json.loads(read_regular(file))
             if not isinstance(record, dict) or record.get("success_rate") != event.get("success_rate"):
                 return "is not the evaluation record its journal event describes"
     except AiaError as exc:
@@ -242,10 +298,10 @@ def _check_orphans(exam: Examination) -> None:
     candidates = [(f.name, f) for f in sorted(exam.session.iterdir()) if TMP_MARK in f.name]
     for directory in WORK_DIRS:
         folder = exam.session / directory
-        if folder.is_dir():
+        if folder.is_dir() and not folder.is_symlink():
             candidates += [(f"{directory}/{f.name}", f) for f in sorted(folder.iterdir())]
     for rel, file in candidates:
-        if rel in named or file.is_dir():
+        if rel in named or (file.is_dir() and not file.is_symlink()):
             continue
         if TMP_MARK in file.name:
             problem = f"{rel}: an unfinished write (a crash while saving)"
@@ -276,29 +332,54 @@ def repair(path: Path) -> tuple[Examination, list[str]]:
 
 
 def _apply(exam: Examination) -> list[str]:
+    """Apply every fix, all or nothing: the files are moved aside first, then the journal is
+    rewritten; a failure at any point undoes what was done and raises ``DoctorError``."""
     fixes = [f.fix for f in exam.findings if f.fix is not None]
     rewinds = [f.rewind_to for f in fixes if f.rewind_to is not None]
     start = min(rewinds, default=len(exam.lines))
     dropped = set(range(start, len(exam.lines))) | {i for f in fixes for i in f.drop_lines}
     kept = [i for i in range(len(exam.lines)) if i not in dropped]
-    done = []
-    if dropped or (exam.torn_tail and any(f.cut_torn_tail for f in fixes)):
-        lines, _ = split_lines((exam.session / JOURNAL).read_bytes())
-        write_bytes_atomic(exam.session / JOURNAL, b"".join(lines[i] + b"\n" for i in kept))
-        if exam.torn_tail:
-            done.append(f"cut the torn last line off {JOURNAL} ({len(exam.torn_tail)} bytes)")
-        if dropped:
-            done.append(f"dropped {JOURNAL} line(s) {_ranges(sorted(dropped))}; `aia resume` redoes that work")
     keep_files = _work_files(exam.lines[i] for i in kept)
     aside = {f for fix in fixes for f in fix.quarantine} | _work_files(exam.lines[i] for i in dropped)
-    aside = sorted(f for f in aside - keep_files if (exam.session / f).exists() or (exam.session / f).is_symlink())
-    if aside:
-        target = _quarantine_dir(exam.session)
-        for rel in aside:
-            (target / rel).parent.mkdir(parents=True, exist_ok=True)
-            os.rename(exam.session / rel, target / rel)
-            done.append(f"moved {rel} to {(target / rel).relative_to(exam.session)}")
+    aside = sorted(f for f in aside - keep_files if os.path.lexists(exam.session / f))
+    rewrite = dropped or (exam.torn_tail and any(f.cut_torn_tail for f in fixes))
+    journal = exam.session / JOURNAL
+    moved: list[tuple[Path, Path]] = []
+    made: list[Path] = []
+    try:
+        if rewrite:
+            lines, _ = split_lines(read_regular(journal))
+        if aside:
+            target = _quarantine_dir(exam.session)
+            for rel in aside:
+                made += make_directories_inside(exam.session, (target / rel).parent)
+                _move_within(exam.session / rel, target / rel)
+                moved.append((exam.session / rel, target / rel))
+        if rewrite:
+            write_bytes_atomic(journal, b"".join(lines[i] + b"\n" for i in kept), inside=exam.session)
+    except (OSError, AiaError) as exc:
+        for source, destination in reversed(moved):
+            os.rename(destination, source)
+        remove_empty_directories(made)
+        raise DoctorError(f"{exam.session}: the repair stopped ({exc}); nothing was changed") from None
+    done = []
+    if rewrite and exam.torn_tail:
+        done.append(f"cut the torn last line off {JOURNAL} ({len(exam.torn_tail)} bytes)")
+    if dropped:
+        done.append(f"dropped {JOURNAL} line(s) {_ranges(sorted(dropped))}; `aia resume` redoes that work")
+    done += [f"moved {source.relative_to(exam.session)} to {destination.relative_to(exam.session)}"
+             for source, destination in moved]
     return done
+
+
+def _move_within(source: Path, destination: Path) -> None:
+    """Rename ``source`` to ``destination`` on the same file system (a mount point in between
+    would make it a copy: refused before anything moves)."""
+    if os.lstat(source).st_dev != os.lstat(destination.parent).st_dev:
+        raise DoctorError(f"{destination.parent} is on another file system than {source}")
+    if os.path.lexists(destination):
+        raise DoctorError(f"{destination} exists already")
+    os.rename(source, destination)
 
 
 def _work_files(events) -> set[str]:

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from aia_engine.data.atomic import write_atomic
+from aia_engine.data.safe_paths import NotRegularFileError, open_regular_file
 from aia_engine.errors import AiaError
 
 SCHEMA_VERSION = 1
@@ -138,8 +139,8 @@ def load_episode(path: Path, frames: bool = True) -> Episode:
         raise
     except FileNotFoundError:
         raise EpisodeFileError(path, "no such file") from None
-    except IsADirectoryError:
-        raise EpisodeFileError(path, "is a directory, not an episode file") from None
+    except NotRegularFileError as exc:
+        raise EpisodeFileError(path, f"is {exc.kind}, not an episode file") from None
     except Exception as exc:  # whatever a damaged or crafted file makes the zip and npy readers raise
         raise EpisodeFileError(path, f"damaged or not an episode file ({type(exc).__name__}: {exc})") from None
     for name, value in arrays.items():
@@ -166,7 +167,7 @@ def load_episode(path: Path, frames: bool = True) -> Episode:
 
 def _read_arrays(path: Path, frames: bool) -> tuple[dict, dict, np.ndarray | None]:
     """The header, the label arrays and the scene frames of an episode file, read without pickle."""
-    with open(path, "rb") as f:
+    with open_regular_file(path) as f:  # a link, FIFO or device is refused before np.load opens it
         if f.read(len(ZIP_MAGIC)) != ZIP_MAGIC:
             raise EpisodeFileError(path, "damaged or not an episode file (not a zip archive of arrays)")
     with np.load(path, allow_pickle=False) as data:

@@ -47,10 +47,11 @@ from pathlib import Path
 import numpy as np
 
 from aia_engine import __version__
-from aia_engine.data.atomic import write_bytes_atomic
+from aia_engine.data.atomic import write_bytes_atomic, write_bytes_inside
 from aia_engine.data.episode import EpisodeFileError, load_episode
 from aia_engine.data.journal import read_journal
 from aia_engine.data.labels import Feedback
+from aia_engine.data.safe_paths import read_regular
 from aia_engine.data.session import JOURNAL, Session, SessionState
 from aia_engine.errors import AiaError
 from aia_engine.text import visible
@@ -196,7 +197,7 @@ def _eval_record(session: Session, round_: int, warnings: list[str]) -> dict:
     """The evaluation file's extras (stage names, episode count); the journal has the rest."""
     path = session.eval_path(round_)
     try:
-        record = json.loads(path.read_text())
+        record = json.loads(read_regular(path))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         warnings.append(
             f"{path.relative_to(session.path)} is unreadable ({type(exc).__name__}); "
@@ -327,9 +328,10 @@ def _export(session_path: Path, fmt: str, out_path: Path | None) -> tuple[Path, 
         elif not out.parent.is_dir():
             raise ExportError(f"cannot write {out}: directory {out.parent} does not exist")
     try:
-        if out_path is None:
-            out.parent.mkdir(exist_ok=True)
-        write_bytes_atomic(out, RENDERERS[fmt](summary).encode())
+        if out_path is None:  # export/ is made with its first file, never through a link
+            write_bytes_inside(session_path, out.relative_to(session_path), RENDERERS[fmt](summary).encode())
+        else:
+            write_bytes_atomic(out, RENDERERS[fmt](summary).encode())
     except OSError as exc:
         raise ExportError(
             f"cannot write {out} ({exc.strerror or exc}); choose another path with --out"

@@ -3,7 +3,7 @@
 Each event is one line, written and fsynced before the call returns; an event is committed
 once its newline is on disk. A crash can leave at most one torn last line, which readers skip
 and ``repair`` cuts off. An append that fails (a full disk) takes back what it wrote, so the
-journal stays as it was.
+journal stays as it was. The journal is opened only as a regular file, never through a link.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from aia_engine.data.atomic import DiskFullError, is_disk_full
+from aia_engine.data.safe_paths import NotRegularFileError, open_regular, read_regular
 from aia_engine.errors import AiaError
 
 # The fields that place an event's work in the session: readers index by them, so an event
@@ -65,11 +66,11 @@ def read_journal(path: Path) -> JournalRead:
     """All committed events; a damaged line before the last raises, naming the line."""
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        raw = read_regular(path)
     except FileNotFoundError:
         raise JournalError(f"{path}: no journal (is this a session directory?)") from None
-    except IsADirectoryError:
-        raise JournalError(f"{path}: is a directory, not a journal") from None
+    except NotRegularFileError as exc:
+        raise JournalError(f"{path}: is {exc.kind}, not a journal; run `aia doctor` on the session") from None
     lines, torn = split_lines(raw)
     events = []
     for number, line in enumerate(lines, start=1):
@@ -87,7 +88,13 @@ class Journal:
     def append(self, event: str, **fields) -> dict:
         record = {"event": event, "time": round(time.time(), 3), **fields}
         line = (json.dumps(record, sort_keys=True) + "\n").encode()
-        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            fd = open_regular(self.path, os.O_WRONLY | os.O_APPEND)
+        except FileNotFoundError:
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+        except NotRegularFileError as exc:
+            raise JournalError(f"{self.path} is {exc.kind}, not a journal: the studio never writes through "
+                               "a link or into a special file; run `aia doctor` on the session") from None
         try:
             before = os.fstat(fd).st_size
             try:
@@ -109,8 +116,10 @@ class Journal:
         read = read_journal(self.path)
         if not read.torn_tail:
             return False
-        with open(self.path, "r+b") as f:
-            f.truncate(read.valid_bytes)
-            f.flush()
-            os.fsync(f.fileno())
+        fd = open_regular(self.path, os.O_RDWR)
+        try:
+            os.ftruncate(fd, read.valid_bytes)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         return True

@@ -5,18 +5,27 @@ moment leaves a stale lock that the next writer sees as free and takes over; two
 never both hold it, not even when both find the same stale lock (flock is atomic, and a lock
 file released meanwhile is noticed by its inode and opened again). The pid, host and start time
 in the file are there for the message that refuses a second writer.
+
+Whoever holds the lock writes only inside the session: ``acquire`` refuses a lock file that is a
+link or not a regular file, and a session whose journal or work directories are links, before
+anything is written.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import fcntl
 import json
 import os
 import socket
+import stat
 import time
 from pathlib import Path
 
 from aia_engine.data.atomic import DiskFullError, is_disk_full
+from aia_engine.data.safe_paths import NO_FOLLOW, LinkRefusedError, kind_of, open_regular, read_regular, refuse_links
+from aia_engine.data.session import WRITTEN_UNDER_LOCK
 from aia_engine.errors import AiaError
 
 LOCK_NAME = "lock"
@@ -53,7 +62,7 @@ class SessionLock:
     def holder(self) -> dict | None:
         """The lock file's contents; None when there is none, {} when it is empty or torn."""
         try:
-            holder = json.loads(self.path.read_text())
+            holder = json.loads(read_regular(self.path))
         except FileNotFoundError:
             return None
         except (ValueError, OSError):
@@ -63,8 +72,8 @@ class SessionLock:
     def in_use(self) -> bool:
         """Whether a live process holds the lock (probed with a shared flock, released at once)."""
         try:
-            fd = os.open(self.path, os.O_RDONLY)
-        except FileNotFoundError:
+            fd = open_regular(self.path)
+        except OSError:  # none, or a link or special file that no writer could have locked
             return False
         try:
             fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
@@ -75,8 +84,9 @@ class SessionLock:
         return False
 
     def acquire(self) -> "SessionLock":
+        refuse_links(self.session, WRITTEN_UNDER_LOCK)
         for _ in range(ATTEMPTS):
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd = _open_lock_file(self.path)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -107,10 +117,37 @@ class SessionLock:
         self.release()
 
 
+def _open_lock_file(path: Path) -> int:
+    """The lock file, made if missing; never followed if it is a link, refused if not a regular file."""
+    link_fix = f"the studio never writes through a link: remove it (`rm {path}`) and run again"
+    other_fix = "move it away and run again: the lock file is made anew"
+    with contextlib.suppress(FileNotFoundError):  # a device or FIFO is refused before it is opened
+        mode = os.lstat(path).st_mode
+        if stat.S_ISLNK(mode):
+            raise LinkRefusedError(path, fix=link_fix)
+        if not stat.S_ISREG(mode):
+            raise LinkRefusedError(path, kind_of(mode), other_fix)
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | NO_FOLLOW, 0o644)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise LinkRefusedError(path, fix=link_fix) from None
+        if exc.errno == errno.EISDIR:
+            raise LinkRefusedError(path, "a directory", other_fix) from None
+        if is_disk_full(exc):
+            raise DiskFullError(path) from None
+        raise
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):  # put there since the lstat
+        os.close(fd)
+        raise LinkRefusedError(path, kind_of(mode), other_fix)
+    return fd
+
+
 def _is_current(fd: int, path: Path) -> bool:
     """Whether ``fd`` is still the file at ``path``."""
     try:
-        on_disk = os.stat(path)
+        on_disk = os.lstat(path)
     except FileNotFoundError:
         return False
     mine = os.fstat(fd)

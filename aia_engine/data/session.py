@@ -11,24 +11,38 @@
 
 A file that exists but has no journal event (a crash between writing and journaling) is not
 part of the session: resuming writes it again.
+
+A session is created whole or not at all: it is built beside its path as ``NAME.tmp-PID`` (the
+work folders, session.json, the journal's ``created`` event), fsynced and renamed into place.
 """
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 import platform
+import shutil
+import stat
 import time
 from dataclasses import dataclass, field
+from glob import escape as glob_escape
 from pathlib import Path
 
 from aia_engine import __version__
-from aia_engine.data.atomic import write_bytes_atomic
+from aia_engine.data.atomic import (
+    TMP_MARK, DiskFullError, fsync_dir, is_disk_full, process_alive, temporary_owner, write_bytes_atomic,
+)
 from aia_engine.data.journal import Journal, read_journal
+from aia_engine.data.safe_paths import NotRegularFileError, read_regular
 from aia_engine.errors import AiaError
 
 SESSION_SCHEMA = 1
 DESCRIPTION = "session.json"
 JOURNAL = "journal.jsonl"
+WORK_DIRS = ("episodes", "checkpoints", "evals")
+# What a session's writers write into while they hold its lock: none of it may be a link.
+WRITTEN_UNDER_LOCK = (JOURNAL, *WORK_DIRS, "quarantine", "export")
 
 
 class SessionError(AiaError):
@@ -132,6 +146,7 @@ class Session:
         self.spec = spec
         self.description = description
         self.journal = Journal(self.path / JOURNAL)
+        self.took_over: str | None = None  # set by ``create``: the remains it took the directory over from
 
     # -- layout --------------------------------------------------------------------------
 
@@ -158,13 +173,13 @@ class Session:
 
     @classmethod
     def create(cls, path: Path, spec: SessionSpec, method_config: dict, teacher_config: dict) -> "Session":
+        """A new session at ``path``, which then holds the whole of it (or, after a crash or an
+        error, nothing: the directory built beside it is removed, or by the next creation once
+        its process is gone). A directory holding only the remains of an unfinished creation
+        by a process that is gone is taken over; ``took_over`` then says what it held."""
         path = Path(path)
-        if (path / DESCRIPTION).exists():
-            raise SessionError(f"{path} already holds a session; resume it with `aia resume {path}`")
-        if path.exists() and any(path.iterdir()):
-            raise SessionError(f"{path} exists and is not empty; choose a new session directory")
-        for sub in ("episodes", "checkpoints", "evals"):
-            (path / sub).mkdir(parents=True, exist_ok=True)
+        took_over = _take_over_remains(path)
+        _remove_dead_creations(path)
         description = {
             "schema": SESSION_SCHEMA,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -173,9 +188,30 @@ class Session:
             "teacher": teacher_config,
             "versions": versions(),
         }
-        write_bytes_atomic(path / DESCRIPTION, (json.dumps(description, indent=2) + "\n").encode())
+        tmp = path.with_name(f"{path.name}{TMP_MARK}{os.getpid()}")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            _remove_creation(tmp)  # left by a dead process that had this pid
+            os.mkdir(tmp)
+            for sub in WORK_DIRS:
+                os.mkdir(tmp / sub)
+            write_bytes_atomic(tmp / DESCRIPTION, (json.dumps(description, indent=2) + "\n").encode())
+            Journal(tmp / JOURNAL).append("created", spec=spec.as_dict())
+            for sub in WORK_DIRS:
+                fsync_dir(tmp / sub)
+            fsync_dir(tmp)
+            os.rename(tmp, path)  # replaces an empty directory, never a non-empty one
+        except BaseException as exc:
+            _remove_creation(tmp)
+            if isinstance(exc, OSError) and exc.errno in (errno.ENOTEMPTY, errno.EEXIST):
+                raise SessionError(f"{path} was filled by another process meanwhile; choose a new session "
+                                   "directory") from None
+            if isinstance(exc, OSError) and is_disk_full(exc):
+                raise DiskFullError(path) from None
+            raise
+        fsync_dir(path.parent)
         session = cls(path, spec, description)
-        session.journal.append("created", spec=spec.as_dict())
+        session.took_over = took_over
         return session
 
     @classmethod
@@ -183,10 +219,18 @@ class Session:
         path = Path(path)
         if not path.is_dir():
             raise SessionError(f"{path} is not a directory")
+        remains = unfinished_creation(path)
+        if remains:
+            raise UnfinishedCreationError(path, remains)
         try:
-            description = json.loads((path / DESCRIPTION).read_text())
+            description = json.loads(read_regular(path / DESCRIPTION))
         except FileNotFoundError:
             raise SessionError(f"{path} is not a session directory (no {DESCRIPTION})") from None
+        except NotRegularFileError as exc:
+            raise SessionError(f"{path / DESCRIPTION} is {exc.kind}, not a regular file: "
+                               "restore the session description from a backup") from None
+        except OSError as exc:
+            raise SessionError(f"{path / DESCRIPTION} cannot be read ({exc.strerror or exc})") from None
         except (json.JSONDecodeError, UnicodeDecodeError):
             raise SessionError(f"{path / DESCRIPTION} is damaged (not valid JSON)") from None
         if not isinstance(description, dict) or description.get("schema") != SESSION_SCHEMA:
@@ -200,3 +244,104 @@ class Session:
         except (KeyError, TypeError) as exc:
             raise SessionError(f"{path / DESCRIPTION} has an invalid spec ({exc})") from None
         return cls(path, spec, description)
+
+
+# -- what an unfinished creation leaves -----------------------------------------------------------
+
+
+class UnfinishedCreationError(SessionError):
+    """Not a session: the remains of a creation that never finished (nothing was saved in it)."""
+
+    def __init__(self, path: Path, remains: str) -> None:
+        if temporary_owner(path) is None:
+            found = f"it holds only {remains}; `aia run --session {path}` takes it over, or remove it"
+        elif remains.startswith("a session being created"):
+            found = f"it is {remains}; wait for it to finish"
+        else:
+            session = path.with_name(path.name.rpartition(TMP_MARK)[0])
+            found = f"it is {remains}; the next creation of {session} removes it, or remove it yourself"
+        super().__init__(f"{path} is not a session: {found}")
+        self.remains = remains
+
+
+def unfinished_creation(path: Path) -> str | None:
+    """What ``path`` holds, if it holds nothing but the remains of a session creation that never
+    finished (None otherwise): empty work folders, a session description without a journal
+    event, an unfinished write; or it is a directory ``NAME.tmp-PID`` built by ``create``.
+
+    Older versions made the folders in place before writing session.json, so a kill or a full
+    disk in between left such remains; ``create`` now builds beside and renames, and leaves
+    only ``NAME.tmp-PID`` (until the next creation of NAME removes it)."""
+    path = Path(path)
+    owner = temporary_owner(path)
+    if owner is not None and path.is_dir() and not path.is_symlink():
+        if process_alive(owner):
+            return f"a session being created by process {owner}"
+        return f"an unfinished session creation left by process {owner}, which is gone"
+    try:
+        entries = list(os.scandir(path))
+    except OSError:
+        return None
+    if not entries:
+        return None
+    found = []
+    for entry in entries:
+        if entry.name in WORK_DIRS and entry.is_dir(follow_symlinks=False) and not any(os.scandir(entry.path)):
+            found.append(f"an empty {entry.name}/")
+        elif entry.name == JOURNAL and _empty_file(entry) and any(e.name == DESCRIPTION for e in entries):
+            found.append(f"an empty {JOURNAL}")
+        elif entry.name == DESCRIPTION and entry.is_file(follow_symlinks=False):
+            found.append(f"{DESCRIPTION} with no journal event")  # a journal with events returns None
+        elif entry.name.startswith(DESCRIPTION + TMP_MARK) and entry.is_file(follow_symlinks=False):
+            writer = temporary_owner(Path(entry.name))
+            if writer is None or (process_alive(writer) and writer != os.getpid()):
+                return None  # a live process is writing it: not remains
+            found.append(f"an unfinished write of {DESCRIPTION}")
+        else:
+            return None
+    return "the remains of a session creation that stopped before it was complete (" + ", ".join(sorted(found)) + ")"
+
+
+def _empty_file(entry: os.DirEntry) -> bool:
+    return entry.is_file(follow_symlinks=False) and entry.stat(follow_symlinks=False).st_size == 0
+
+
+def _take_over_remains(path: Path) -> str | None:
+    """Make ``path`` ready for ``create`` (missing or an empty directory, which the rename
+    replaces); remains of an unfinished creation are removed, and described in the return."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return None
+    if stat.S_ISLNK(mode):
+        raise SessionError(f"{path} is a symbolic link; give the directory itself, or a new path, as the session")
+    if not stat.S_ISDIR(mode):
+        raise SessionError(f"{path} exists and is not a directory; choose a new session directory")
+    remains = unfinished_creation(path)
+    if remains is None:
+        if os.path.lexists(path / DESCRIPTION):
+            raise SessionError(f"{path} already holds a session; resume it with `aia resume {path}`")
+        if any(os.scandir(path)):
+            raise SessionError(f"{path} exists and is not empty; choose a new session directory")
+        return None
+    for entry in os.scandir(path):
+        if entry.is_dir(follow_symlinks=False):
+            os.rmdir(entry.path)  # empty, as checked: a file put there meanwhile stops the take-over
+        else:
+            os.unlink(entry.path)
+    return f"took over {path}: it held only {remains} (nothing had been saved in it)"
+
+
+def _remove_dead_creations(path: Path) -> None:
+    """Remove the directories ``NAME.tmp-PID`` that creations of ``path`` by dead processes left."""
+    for tmp in path.parent.glob(f"{glob_escape(path.name)}{TMP_MARK}*"):
+        owner = temporary_owner(tmp)
+        if owner is not None and owner != os.getpid() and not process_alive(owner):
+            _remove_creation(tmp)
+
+
+def _remove_creation(tmp: Path) -> None:
+    if tmp.is_symlink() or tmp.is_file():
+        tmp.unlink(missing_ok=True)
+    else:
+        shutil.rmtree(tmp, ignore_errors=True)

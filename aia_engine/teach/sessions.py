@@ -3,13 +3,14 @@ a session that starts from another one's round 0; the headless teacher a session
 
 from __future__ import annotations
 
+import glob
 import os
 import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-from aia_engine.data.atomic import TMP_MARK, fsync_dir, write_bytes_atomic
+from aia_engine.data.atomic import TMP_MARK, fsync_dir, process_alive, temporary_owner, write_bytes_atomic
 from aia_engine.data.journal import read_journal
 from aia_engine.data.locations import sessions_dir
 from aia_engine.data.session import JOURNAL, Session, SessionError, SessionSpec
@@ -65,12 +66,14 @@ def create_atomically(path: Path, fill: Callable[[Path], object]) -> Session:
     """The session ``fill`` writes into a temporary sibling of ``path``, renamed into place.
 
     ``path`` then holds a whole new session or nothing: a crash leaves only ``NAME.tmp-PID``,
-    which the next call removes (the caller must be the only one creating ``path``).
+    which the next call removes once its process is gone.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    for stale in path.parent.glob(f"{path.name}{TMP_MARK}*"):
-        shutil.rmtree(stale)
+    for stale in path.parent.glob(f"{glob.escape(path.name)}{TMP_MARK}*"):
+        owner = temporary_owner(stale)
+        if owner is not None and (owner == os.getpid() or not process_alive(owner)):
+            shutil.rmtree(stale, ignore_errors=True)
     tmp = path.with_name(f"{path.name}{TMP_MARK}{os.getpid()}")
     try:
         fill(tmp)
