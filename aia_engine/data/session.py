@@ -206,7 +206,7 @@ class Session:
             if isinstance(exc, OSError) and exc.errno in (errno.ENOTEMPTY, errno.EEXIST):
                 raise SessionError(f"{path} was filled by another process meanwhile; choose a new session "
                                    "directory") from None
-            if isinstance(exc, OSError) and is_disk_full(exc):
+            if isinstance(exc, DiskFullError) or (isinstance(exc, OSError) and is_disk_full(exc)):
                 raise DiskFullError(path) from None
             raise
         fsync_dir(path.parent)
