@@ -104,8 +104,8 @@ def examine(path: Path, check_lock: bool = True) -> Examination:
     _check_description(exam)
     if check_lock:
         _check_lock(exam)
-    _check_journal(exam)
-    _check_orphans(exam)
+    if _check_journal(exam):  # without a journal, every file would look like an orphan
+        _check_orphans(exam)
     return exam
 
 
@@ -171,22 +171,23 @@ def _check_lock(exam: Examination) -> None:
 # -- the journal and the files its events name ---------------------------------------------------
 
 
-def _check_journal(exam: Examination) -> None:
+def _check_journal(exam: Examination) -> bool:
+    """Check the journal and the files its events name; whether the journal could be read."""
     try:
         raw = read_regular(exam.session / JOURNAL)
     except FileNotFoundError:
         _add(exam, JOURNAL, f"{JOURNAL} is missing", "without the journal nothing says which work was "
              "done: restore it from a backup")
-        return
+        return False
     except NotRegularFileError as exc:
         if exc.kind != "a symbolic link":  # links are reported with the links
             _add(exam, JOURNAL, f"{JOURNAL} is {exc.kind}, not a regular file",
                  "without the journal nothing says which work was done: restore it from a backup")
-        return
+        return False
     except OSError as exc:
         _add(exam, JOURNAL, f"{JOURNAL} cannot be read ({exc.strerror})",
              "check the file's permissions and the disk")
-        return
+        return False
     lines, exam.torn_tail = split_lines(raw)
     if exam.torn_tail:
         _add(exam, JOURNAL, f"{JOURNAL} ends in a torn line ({len(exam.torn_tail)} bytes of an event that "
@@ -215,6 +216,7 @@ def _check_journal(exam: Examination) -> None:
             continue
         seen[key] = i
         _check_work_file(exam, i, event)
+    return True
 
 
 def _check_work_file(exam: Examination, i: int, event: dict) -> None:
