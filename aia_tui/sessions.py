@@ -16,6 +16,7 @@ import numpy as np
 from aia_engine.data.episode import EpisodeFileError, load_episode
 from aia_engine.data.journal import JournalError, read_journal
 from aia_engine.data.labels import Feedback, Source
+from aia_engine.data.safe_paths import NotRegularFileError, read_regular
 from aia_engine.errors import AiaError
 
 DESCRIPTION, JOURNAL = "session.json", "journal.jsonl"
@@ -97,9 +98,11 @@ class SessionDetail:
 
 def _description(path: Path) -> dict:
     try:
-        description = json.loads((path / DESCRIPTION).read_text())
+        description = json.loads(read_regular(path / DESCRIPTION))
     except FileNotFoundError:
         raise SessionReadError(f"not a session (no {DESCRIPTION})") from None
+    except NotRegularFileError as exc:
+        raise SessionReadError(f"{DESCRIPTION} is {exc.kind}, not a regular file") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise SessionReadError(f"{DESCRIPTION} is damaged ({type(exc).__name__})") from None
     if not isinstance(description, dict) or not isinstance(description.get("spec"), dict):
@@ -154,7 +157,7 @@ def _stage_names(path: Path, events: list[dict], episodes: list[EpisodeSummary])
     for e in events:
         if e.get("event") == "evaluated" and e.get("file"):
             try:
-                names = json.loads((path / e["file"]).read_text()).get("stage_names")
+                names = json.loads(read_regular(path / e["file"])).get("stage_names")
             except (OSError, ValueError, AttributeError):
                 continue
             if isinstance(names, list):

@@ -33,7 +33,12 @@ def limit_memory() -> None:
 
 def aia(*args) -> tuple[int, str]:
     """Run `aia ARGS`; its exit status and its output (stdout and stderr, whitespace folded)."""
-    done = subprocess.run([sys.executable, "-m", "aia_engine.cli", *map(str, args)], capture_output=True,
+    return python("-m", "aia_engine.cli", *args)
+
+
+def python(*args) -> tuple[int, str]:
+    """Run Python with ``args`` under the limits; its exit status and its output."""
+    done = subprocess.run([sys.executable, *map(str, args)], capture_output=True,
                           text=True, timeout=TIMEOUT_S, preexec_fn=limit_memory, stdin=subprocess.DEVNULL,
                           env={**os.environ, "COLUMNS": "300"})
     out = " ".join((done.stdout + done.stderr).replace("│", " ").split())
@@ -208,6 +213,9 @@ def test_a_fifo_in_place_of_the_description_journal_or_lock_hangs_nothing(sessio
         assert code == 1 and expected in out, (command, out)
     code, out = aia("sessions", "--sessions-dir", session.parent)
     assert code == 0 and "unreadable" in out and "is a FIFO (named pipe), not a regular file" in out, out
+    code, out = python("-c", "import sys; from aia_tui.sessions import list_sessions; "
+                       "print([s.problem for s in list_sessions(sys.argv[1])])", session.parent)
+    assert code == 0 and "['session.json is a FIFO (named pipe), not a regular file']" in out, out
     os.unlink(session / "journal.jsonl")
     os.mkfifo(session / "journal.jsonl")
     code, out = aia("doctor", session)
