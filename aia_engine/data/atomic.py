@@ -18,7 +18,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
-from aia_engine.data.safe_paths import create_exclusive, make_directories_inside, real_directories, remove_empty_directories
+from aia_engine.data.safe_paths import (
+    create_exclusive, make_directories_inside, real_directories, remove_empty_directories,
+)
 from aia_engine.errors import AiaError
 
 TMP_MARK = ".tmp-"

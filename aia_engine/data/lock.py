@@ -24,7 +24,9 @@ import time
 from pathlib import Path
 
 from aia_engine.data.atomic import DiskFullError, is_disk_full
-from aia_engine.data.safe_paths import NO_FOLLOW, LinkRefusedError, kind_of, open_regular, read_regular, refuse_links
+from aia_engine.data.safe_paths import (
+    NO_FOLLOW, LinkRefusedError, kind_of, open_regular, read_regular, refuse_links,
+)
 from aia_engine.data.session import WRITTEN_UNDER_LOCK
 from aia_engine.errors import AiaError
 

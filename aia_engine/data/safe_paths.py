@@ -110,14 +110,6 @@ def read_regular(path: Path) -> bytes:
         return f.read()
 
 
-def is_regular(path: Path) -> bool:
-    """Whether ``path`` is a regular file itself (a link to one is not)."""
-    try:
-        return stat.S_ISREG(os.lstat(path).st_mode)
-    except OSError:
-        return False
-
-
 def create_exclusive(path: Path, mode: int = 0o666) -> int:
     """A new regular file at ``path`` for writing: never an existing file, never through a link."""
     return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, mode)

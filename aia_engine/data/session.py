@@ -299,7 +299,7 @@ def unfinished_creation(path: Path) -> str | None:
             found.append(f"an unfinished write of {DESCRIPTION}")
         else:
             return None
-    return "the remains of a session creation that stopped before it was complete (" + ", ".join(sorted(found)) + ")"
+    return f"the remains of a session creation that stopped before it was complete ({', '.join(sorted(found))})"
 
 
 def _empty_file(entry: os.DirEntry) -> bool:
