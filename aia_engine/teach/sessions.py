@@ -13,6 +13,7 @@ from pathlib import Path
 from aia_engine.data.atomic import TMP_MARK, fsync_dir, process_alive, temporary_owner, write_bytes_atomic
 from aia_engine.data.journal import read_journal
 from aia_engine.data.locations import sessions_dir
+from aia_engine.data.safe_paths import read_regular
 from aia_engine.data.session import JOURNAL, Session, SessionError, SessionSpec
 from aia_engine.teach.keyboard import DEADMAN_S, KeyboardTeacher
 from aia_engine.teach.methods import method
@@ -129,4 +130,4 @@ def _link_or_copy(source: Path, target: Path) -> None:
     try:
         os.link(source, target)
     except OSError:
-        write_bytes_atomic(target, source.read_bytes())
+        write_bytes_atomic(target, read_regular(source))
