@@ -129,9 +129,10 @@ def test_resume_refuses_a_session_whose_journal_or_work_folders_are_links(sessio
     assert code == 1 and f"{name} is a symbolic link to {moved}" in out
 
 
-def test_a_symlinked_export_folder_is_refused(session, outside, capsys):
+@pytest.mark.parametrize("fmt", ["md", "csv"])
+def test_a_symlinked_export_folder_is_refused(session, outside, capsys, fmt):
     (session / "export").symlink_to(outside)
-    code, out = run(capsys, "export", session)
+    code, out = run(capsys, "export", session, "--format", fmt)
     assert code == 1 and f"{session / 'export'} is a symbolic link to {outside}" in out, out
     assert sorted(p.name for p in outside.iterdir()) == ["precious"]
 

@@ -39,8 +39,8 @@ from aia_engine.data.safe_paths import (
     NotRegularFileError, kind_of, make_directories_inside, read_regular, remove_empty_directories,
 )
 from aia_engine.data.session import (
-    DESCRIPTION, JOURNAL, WORK_DIRS, WRITTEN_UNDER_LOCK, Session, SessionError, UnfinishedCreationError,
-    unfinished_creation, work_file,
+    DESCRIPTION, JOURNAL, WORK_DIRS, WRITTEN_UNDER_LOCK, Session, SessionError, SpecError,
+    UnfinishedCreationError, unfinished_creation, work_file,
 )
 from aia_engine.errors import AiaError
 
@@ -137,6 +137,10 @@ def _check_links(exam: Examination) -> None:
 def _check_description(exam: Examination) -> None:
     try:
         Session.open(exam.session)
+    except SpecError as exc:
+        for problem in exc.problems:
+            _add(exam, DESCRIPTION, f"{DESCRIPTION}: invalid spec: {problem}",
+                 f"set it to a valid value in {DESCRIPTION}, or restore the file from a backup")
     except SessionError as exc:
         _add(exam, DESCRIPTION, str(exc),
              f"{DESCRIPTION} describes the session (task, method, seeds): restore it from a backup")
