@@ -31,6 +31,7 @@ from aia_engine.data.atomic import TMP_MARK, DiskFullError, fsync_dir, is_disk_f
 from aia_engine.data.episode import Episode, EpisodeFileError, load_episode
 from aia_engine.data.export import ExportError
 from aia_engine.data.journal import read_journal
+from aia_engine.data.safe_paths import make_directories_inside, open_regular_file
 from aia_engine.data.session import JOURNAL, Session, SessionState, demo_file, episode_file
 
 DATASET_FORMATS = ("lerobot", "robomimic")
@@ -126,7 +127,7 @@ def scene_shape(session: Session, episodes: list[SessionEpisode]) -> tuple[int, 
 def _array_shape(path: Path, name: str) -> tuple[int, ...] | None:
     """The shape of array ``name`` in an episode file, from its .npy header (None: not there)."""
     try:
-        with zipfile.ZipFile(path) as archive, archive.open(f"{name}.npy") as member:
+        with open_regular_file(path) as f, zipfile.ZipFile(f) as archive, archive.open(f"{name}.npy") as member:
             version = np.lib.format.read_magic(member)
             read = (
                 np.lib.format.read_array_header_1_0
@@ -167,7 +168,7 @@ def output_file(session: Session, out: Path | None, default_name: str, force: bo
     """The file to write: ``out`` (an existing directory gets <session>.<suffix> inside)."""
     if out is None:
         target = session.path / "export" / default_name
-        target.parent.mkdir(exist_ok=True)
+        make_directories_inside(session.path, target.parent)  # never through a link
     else:
         target = Path(out)
         if target.is_dir():
@@ -188,7 +189,7 @@ def output_dir(
     """The directory to write; ``marker`` is the file that shows an earlier export."""
     if out is None:
         target = session.path / "export" / default_name
-        target.parent.mkdir(exist_ok=True)
+        make_directories_inside(session.path, target.parent)  # never through a link
     else:
         target = Path(out)
     target = _resolved(target)

@@ -31,6 +31,7 @@ import numpy as np
 
 from aia_engine import limits
 from aia_engine.data.atomic import write_atomic
+from aia_engine.data.safe_paths import NotRegularFileError, open_regular_file
 from aia_engine.errors import AiaError
 
 SCHEMA_VERSION = 1
@@ -145,8 +146,8 @@ def load_episode(path: Path, frames: bool = True) -> Episode:
         raise
     except FileNotFoundError:
         raise EpisodeFileError(path, "no such file") from None
-    except IsADirectoryError:
-        raise EpisodeFileError(path, "is a directory, not an episode file") from None
+    except NotRegularFileError as exc:
+        raise EpisodeFileError(path, f"is {exc.kind}, not an episode file") from None
     except Exception as exc:  # whatever a damaged or crafted file makes the zip and npy readers raise
         raise EpisodeFileError(path, f"damaged or not an episode file ({type(exc).__name__}: {exc})") from None
     try:
@@ -175,7 +176,7 @@ def _read_arrays(path: Path, frames: bool) -> tuple[dict, dict, np.ndarray | Non
     against the bounds in ``aia_engine.limits``: a small file that declares 40,000 steps of frames,
     or a zip bomb, is refused having cost a few kilobytes.
     """
-    with open(path, "rb") as f:
+    with open_regular_file(path) as f:  # a link, FIFO or device is refused before anything is read
         if f.read(len(ZIP_MAGIC)) != ZIP_MAGIC:
             raise EpisodeFileError(path, "damaged or not an episode file (not a zip archive of arrays)")
         _check_directory(path, f)

@@ -13,6 +13,7 @@ import json
 import math
 import struct
 
+from aia_engine.data.safe_paths import open_regular_file
 from aia_engine.data.session import Session
 
 METADATA_KEY = "aia_checkpoint"  # aia_engine.policy.checkpoint.METADATA_KEY (that module imports torch)
@@ -39,7 +40,7 @@ def loss_history(session: Session, rounds: list[int]) -> list[dict]:
 
 def _report(session: Session, round_: int) -> dict | None:
     try:
-        with open(session.checkpoint_path(round_), "rb") as f:
+        with open_regular_file(session.checkpoint_path(round_)) as f:  # a FIFO would hang open()
             size = struct.unpack("<Q", f.read(8))[0]
             if size > MAX_HEADER_BYTES:
                 return None
