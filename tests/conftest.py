@@ -29,8 +29,9 @@ def make_episode(length: int = 6, stages: int = 3, scene: bool = True, seed: int
 
 @pytest.fixture(autouse=True)
 def private_config(tmp_path_factory, monkeypatch):
-    """Tests never read or write the user's own settings (remembered theme and the like)."""
+    """Tests never read or write the user's own settings (remembered theme and the like) or cache."""
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("config")))
+    monkeypatch.setenv("AIA_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))  # no reuse between tests
 
 
 @pytest.fixture

@@ -1,7 +1,8 @@
 """The round loop (the paper's Fig. 1), resumable at any point from the session journal.
 
 demonstrations -> BC pre-training (round 0, on the demonstrations standardised as the method
-standardises all of its data) -> evaluation -> for each round: K teaching
+standardises all of its data; both taken from the work cache, aia_engine/policy/cache.py, when
+the same inputs were done before) -> evaluation -> for each round: K teaching
 episodes, each saved and journaled the moment it ends -> process, weight and aggregate
 everything so far -> fine-tune the previous round's policy -> evaluate -> next round.
 
@@ -21,12 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from aia_engine.data.atomic import write_bytes_atomic
-from aia_engine.data.episode import load_episode, save_episode
+from aia_engine.data.episode import EpisodeFileError, load_episode, save_episode
 from aia_engine.data.lock import SessionLock
 from aia_engine.data.seeds import teach_seed
 from aia_engine.data.session import Session
+from aia_engine.policy import cache as work_cache
 from aia_engine.policy.actor import PolicyActor
-from aia_engine.policy.checkpoint import clone_policy, load_checkpoint, save_checkpoint
+from aia_engine.policy.checkpoint import CheckpointError, clone_policy, load_checkpoint, save_checkpoint
 from aia_engine.policy.config import TrainConfig
 from aia_engine.policy.evaluate import evaluate
 from aia_engine.policy.fit import fit_policy
@@ -46,12 +48,15 @@ class Progress:
 
     ``phase(name, round, total)`` announces a part of the session: ``demos`` (total
     demonstrations), ``training`` (epochs), ``evaluating`` (episodes), ``teaching`` (episodes).
+    ``demo_recorded(done, total)`` follows the ``demos`` phase at once with the count already
+    recorded (a resumed session has some), then after each demonstration.
     A callback that raises stops the session there; the journal keeps everything saved so far,
     so a later resume carries on.
     """
 
     message: Callable[[str], None] = lambda text: None
     phase: Callable[[str, int, int], None] = lambda name, round_, total: None
+    demo_recorded: Callable[[int, int], None] = lambda done, total: None
     episode_start: Callable[[int, int], None] = lambda round_, index: None
     episode_step: Callable[[StepRecord], None] | None = None
     episode_done: Callable[[int, int, dict], None] = lambda round_, index, summary: None
@@ -151,21 +156,56 @@ def run_session(
 
 def _demonstrations(session: Session, env: TaskEnv, state, progress: Progress) -> None:
     spec = session.spec
-    if len(state.demos) < spec.initial_demos:
-        progress.phase("demos", 0, spec.initial_demos)
+    if len(state.demos) >= spec.initial_demos:
+        return
+    progress.phase("demos", 0, spec.initial_demos)
+    done = len(state.demos)
+    progress.demo_recorded(done, spec.initial_demos)
+    cache = work_cache.WorkCache("demonstrations")
     for i in range(spec.initial_demos):
         if i in state.demos:
             continue
-        seed, attempt = demo_seed(spec.seed, i), 0
-        episode = record_oracle_episode(env, seed)
-        while not episode.success:  # an oracle failure is not a demonstration; take the next scene
-            attempt += 1
-            seed = demo_seed(spec.seed, i) + attempt * spec.initial_demos
-            episode = record_oracle_episode(env, seed)
         path = session.demo_path(i)
-        save_episode(episode, path)
-        session.journal.append("demo_saved", index=i, file=str(path.relative_to(session.path)), seed=seed, length=episode.length)
-        progress.message(f"demonstration {i + 1}/{spec.initial_demos} recorded")
+        determinants = work_cache.demonstration_determinants(spec.task, spec.seed, i, spec.initial_demos)
+        key = work_cache.digest(determinants)
+        cached = _cached_demo(cache, key, path, progress)
+        if cached is not None:
+            seed, length = cached
+            how = "taken from the cache"
+        else:
+            seed, attempt = demo_seed(spec.seed, i), 0
+            episode = record_oracle_episode(env, seed)
+            while not episode.success:  # an oracle failure is not a demonstration; take the next scene
+                attempt += 1
+                seed = demo_seed(spec.seed, i) + attempt * spec.initial_demos
+                episode = record_oracle_episode(env, seed)
+            save_episode(episode, path)
+            seed, length, how = int(seed), episode.length, "recorded"
+            cache.put(key, path.read_bytes(), "npz", {"seed": seed, "length": length}, determinants)
+        session.journal.append(
+            "demo_saved", index=i, file=str(path.relative_to(session.path)), seed=seed, length=length,
+            from_cache=cached is not None, cache_key=key,
+        )
+        done += 1
+        progress.message(f"demonstration {i + 1}/{spec.initial_demos} {how}")
+        progress.demo_recorded(done, spec.initial_demos)
+
+
+def _cached_demo(cache: work_cache.WorkCache, key: str, path, progress: Progress) -> tuple[int, int] | None:
+    """Copy the cached demonstration ``key`` to ``path`` (checked by hash, then read back as
+    an episode); its seed and length, or None when there is none usable."""
+    found = cache.get(key)
+    if found.problem:
+        progress.message(f"ignored the cached demonstration {key[:12]}: {found.problem}; recording it again")
+    if found.entry is None:
+        return None
+    write_bytes_atomic(path, found.entry.data)
+    try:
+        episode = load_episode(path)
+    except EpisodeFileError as exc:
+        progress.message(f"ignored the cached demonstration {key[:12]}: {exc.problem}; recording it again")
+        return None
+    return int(episode.seed), episode.length
 
 
 def _load_demos(session: Session) -> list:
@@ -173,12 +213,21 @@ def _load_demos(session: Session) -> list:
 
 
 def _pretrain(session: Session, method, progress: Progress, resources: Resources) -> None:
-    """BC on the demonstrations, standardised as the method standardises all of its data."""
+    """BC on the demonstrations, standardised as the method standardises all of its data;
+    a checkpoint trained before on the same inputs is copied from the cache instead."""
     spec = session.spec
-    demos, weights = pretraining_set(_load_demos(session), method)
+    recorded = _load_demos(session)
+    demos, weights = pretraining_set(recorded, method)
     batches = max(1, int(np.ceil(len(demos) / TrainConfig().batch_size)))
     epochs = max(1, int(np.ceil(spec.pretrain_updates / batches)))
     config = TrainConfig(epochs=epochs, seed=spec.seed, threads=resources.train_threads)
+    determinants = work_cache.pretraining_determinants(
+        recorded, spec.task, method.pretraining, config.as_dict(), spec.pretrain_updates
+    )
+    key = work_cache.digest(determinants)
+    cache = work_cache.WorkCache("pretraining")
+    if _cached_pretraining(session, cache, key, progress):
+        return
     progress.message(
         f"pre-training on {len(demos)} demonstrations, standardised {method.standardisation_label()} "
         f"({epochs} epochs)"
@@ -192,10 +241,47 @@ def _pretrain(session: Session, method, progress: Progress, resources: Resources
     )
     path = session.checkpoint_path(0)
     save_checkpoint(checkpoint, path)
+    figures = {
+        "seconds": round(time.perf_counter() - t0, 2), "epochs": epochs, "train_loss": report.train_loss[-1],
+        "val_loss": report.val_loss[-1] if report.val_loss else None,
+    }
+    cache.put(key, path.read_bytes(), "safetensors", {**figures, "session": session.path.name}, determinants)
     session.journal.append(
-        "trained", round=0, checkpoint=str(path.relative_to(session.path)), seconds=round(time.perf_counter() - t0, 2),
-        epochs=epochs, train_loss=report.train_loss[-1], val_loss=report.val_loss[-1] if report.val_loss else None,
+        "trained", round=0, checkpoint=str(path.relative_to(session.path)), **figures,
+        from_cache=False, cache_key=key,
     )
+
+
+def _cached_pretraining(session: Session, cache: work_cache.WorkCache, key: str, progress: Progress) -> bool:
+    """Round 0 from the cache entry ``key``, if there is a sound one: its bytes checked by hash,
+    then loaded as a checkpoint (safetensors, its own weight checksum checked), written into
+    the session as its own copy and journaled with the key."""
+    found = cache.get(key)
+    if found.problem:
+        progress.message(f"ignored the cached pre-training {key[:12]}: {found.problem}; training again")
+    if found.entry is None:
+        return False
+    t0 = time.perf_counter()
+    path = session.checkpoint_path(0)
+    write_bytes_atomic(path, found.entry.data)
+    try:
+        checkpoint = load_checkpoint(path)
+    except CheckpointError as exc:
+        progress.message(f"ignored the cached pre-training {key[:12]}: {exc.problem}; training again")
+        return False
+    checkpoint.info.update(session=session.path.name, pretraining_cache_key=key)
+    save_checkpoint(checkpoint, path)  # the same tensors, this session's name in the header
+    meta = found.entry.meta
+    progress.message(
+        f"pre-training taken from the cache (key {key[:12]}, trained in {meta.get('seconds', 0):.0f} s "
+        f"by session {meta.get('session', '?')})"
+    )
+    session.journal.append(
+        "trained", round=0, checkpoint=str(path.relative_to(session.path)),
+        seconds=round(time.perf_counter() - t0, 2), epochs=meta.get("epochs"), train_loss=meta.get("train_loss"),
+        val_loss=meta.get("val_loss"), from_cache=True, cache_key=key, trained_seconds=meta.get("seconds"),
+    )
+    return True
 
 
 def _finetune(
