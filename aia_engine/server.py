@@ -6,7 +6,8 @@
 The app makes a private directory (mode 0700) and names a socket path inside it; the engine
 listens there (socket mode 0600), takes exactly one client, says ``hello``, then runs the session:
 status and control-timeline events go out in order, the wrist and scene views latest-wins.
-Commands steer the keyboard teacher, pause, slow down or stop the session. With the keyboard
+Commands steer the keyboard teacher, pause, slow down or stop the session. A status goes out
+at each phase and after each of its units (demonstration, epoch, evaluation episode, step). With the keyboard
 teacher (and with ``--pace``) the engine paces itself at the control rate divided by the speed
 factor; a scripted teacher otherwise runs flat out. A stop is safe at any step boundary: the
 journal keeps everything saved, and a resume carries on from there.
@@ -17,17 +18,21 @@ Messages out (fields besides ``type``):
                    episodes_per_round, interactive, paced, control_hz, speed, deadman_s,
                    scene_camera
     status         phase (starting/demos/training/evaluating/teaching), round, total (of the
-                   phase), paused, speed; during an episode also episode, step, source, feedback,
+                   phase), done (units of the phase done: demonstrations, epochs, evaluation
+                   or teaching episodes), fraction (done/total), eta_s (seconds left at the
+                   rate so far, null until it can be told; always null while teaching),
+                   elapsed_s, paused, speed; during an episode also episode, step, source, feedback,
                    control (agent/operator), interventions, stages, success, applied_move (the
                    seq of the move this step applied, else null), episode_counts, counts
                    (n_pos, n_neg, n_cor, f_cor: the session's so far), alpha
     step           round, episode, step, source (agent/teacher), feedback (good/bad/correction/idle)
     episode_done   round, episode, summary (seed, success, length, stages, interventions, counts)
-    train_progress round, epoch, epochs, loss, val_loss
-    eval_progress  round, done, total
+    train_progress round, epoch, epochs, loss, val_loss, and done, total, fraction, eta_s, elapsed_s
+    eval_progress  round, done, total, and fraction, eta_s, elapsed_s
     round_done     round, record (aia_engine.teach.report.round_record)
     log            level (info/warning/error), text; a warning answers a command the engine
-                   cannot use, an error a malformed one (see aia_engine.protocol)
+                   cannot use (a good or bad mark while the operator is in control: marks
+                   label the robot's steps), an error a malformed one (see aia_engine.protocol)
     error          message (the session failed; the engine exits with status 1)
     finished       session, complete (false when stopped early), reason
 
@@ -69,6 +74,7 @@ from aia_engine.protocol import (
     is_finite_number,
 )
 from aia_engine.teach.events import Abort, Bad, Good, Move, Release, TakeOver
+from aia_engine.teach.progress import PhaseClock
 
 KEYBOARD = "keyboard"  # the keyboard teacher's name (teach/keyboard.py; imported late, it is heavy)
 
@@ -197,6 +203,7 @@ class Engine:
         self.operator = None  # the KeyboardOperator when the teacher is the keyboard
         self.episode: EpisodeView | None = None
         self.phase = {"phase": "starting", "round": 0, "total": 0}
+        self.clock = PhaseClock(0)
         self.next_tick = 0.0
         self.session = None
 
@@ -279,7 +286,8 @@ class Engine:
         from aia_engine.teach.loop import Progress
 
         return Progress(
-            message=self._on_message, phase=self._on_phase, episode_start=self._on_episode_start,
+            message=self._on_message, phase=self._on_phase, demo_recorded=self._on_demo,
+            episode_start=self._on_episode_start,
             episode_step=self._on_step, episode_done=self._on_episode_done,
             train_epoch=self._on_epoch, eval_episode=self._on_eval, round_done=self._on_round,
         )
@@ -293,7 +301,14 @@ class Engine:
 
     def _on_phase(self, name: str, round_: int, total: int) -> None:
         self.phase = {"phase": name, "round": round_, "total": total}
+        # A resumed session's demonstrations start part-way: their first report says where.
+        self.clock = PhaseClock(total, done_at_start=None if name == "demos" else 0)
         self.episode = None
+        self._send_status()
+        self._check_stop()
+
+    def _on_demo(self, done: int, total: int) -> None:
+        self.clock.report(done)
         self._send_status()
         self._check_stop()
 
@@ -304,6 +319,8 @@ class Engine:
 
     def _on_step(self, record) -> None:
         applied = self.operator.applied_move(record) if self.operator else None
+        if record.refused_mark and self.operator:
+            self._reply("warning", refused_mark_text(record.refused_mark))
         self.episode.add(record, applied)
         episode, step = self.episode, self.episode.last_step
         self.writer.send({"type": "step", "round": episode.round, "episode": episode.index,
@@ -319,16 +336,20 @@ class Engine:
         self.writer.send({"type": "episode_done", "round": round_, "episode": index,
                           "summary": summary})
         self.episode = None
+        self.clock.report(index + 1)
         self._check_stop()
 
     def _on_epoch(self, round_: int, epoch: int, loss: float, val: float | None) -> None:
+        fields = self.clock.report(epoch)
         self.writer.send({"type": "train_progress", "round": round_, "epoch": epoch,
-                          "epochs": self.phase["total"], "loss": loss, "val_loss": val})
+                          "epochs": self.phase["total"], "loss": loss, "val_loss": val, **fields})
+        self._send_status()
         self._check_stop()
 
     def _on_eval(self, round_: int, done: int) -> None:
-        self.writer.send({"type": "eval_progress", "round": round_, "done": done,
-                          "total": self.phase["total"]})
+        fields = self.clock.report(done)
+        self.writer.send({"type": "eval_progress", "round": round_, **fields})
+        self._send_status()
         self._check_stop()
 
     def _on_round(self, round_: int, summary: dict) -> None:
@@ -339,8 +360,11 @@ class Engine:
         self._check_stop()
 
     def _send_status(self) -> None:
+        progress = self.clock.fields()
+        if self.phase["phase"] == "teaching":
+            progress["eta_s"] = None  # the operator's pace, not a rate, decides
         with self.cond:
-            status = {"type": "status", **self.phase, "paused": self.paused, "speed": self.speed}
+            status = {"type": "status", **self.phase, **progress, "paused": self.paused, "speed": self.speed}
         episode = self.episode  # the session thread may end it meanwhile
         if episode is not None:
             status.update(episode.status())
@@ -449,6 +473,11 @@ class Engine:
 
 class CommandError(ValueError):
     pass
+
+
+def refused_mark_text(mark: str) -> str:
+    return (f"{mark} mark not recorded: marks label the robot's own steps, and you are in control "
+            "(your steps are corrections); release control to mark what the robot does")
 
 
 def _check_speed(value) -> float:

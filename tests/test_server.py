@@ -79,6 +79,7 @@ def test_a_scripted_session_streams_in_order_to_the_end(tmp_path):
     hello = rec.messages[0]
     assert hello["task"] == "push_button" and hello["stage_names"] and not hello["interactive"]
     phases = [(m["phase"], m["round"]) for m in rec.of_type("status") if "step" not in m]
+    phases = [p for i, p in enumerate(phases) if i == 0 or p != phases[i - 1]]  # one status a unit
     assert phases == [("demos", 0), ("training", 0), ("evaluating", 0), ("teaching", 1),
                       ("training", 1), ("evaluating", 1)]
     assert kinds.index("episode_done") > max(i for i, k in enumerate(kinds) if k == "step")

@@ -64,14 +64,41 @@ def cmd_sessions(args: argparse.Namespace) -> int:
         spec = session.spec
         rates = [e.get("success_rate") for e in state.evaluated.values()]
         best = max((r for r in rates if isinstance(r, (int, float))), default=None)
-        done = "finished" if state.finished else f"round {max(state.trained, default=-1) + 1} in progress"
         table.add_row(
             literal(path.name), literal(spec.task), literal(spec.method), literal(spec.teacher),
             f"{len([r for r in state.evaluated if r > 0])}/{spec.rounds}",
-            f"{best:.0%}" if best is not None else "-", done,
+            f"{best:.0%}" if best is not None else "-", session_stage(spec, state),
         )
     console.print(table)
     return 0
+
+
+def session_stage(spec, state) -> str:
+    """Where a session stands, from its journal: ``finished``, or the first part not yet done
+    (a session stopped in round 2's evaluation is there, whatever it trained)."""
+    from aia_engine.teach.methods import UnknownMethodError, method
+
+    if state.finished:
+        return "finished"
+    if len(state.demos) < spec.initial_demos:
+        return f"demonstrations {len(state.demos)}/{spec.initial_demos}"
+    if 0 not in state.trained:
+        return "pre-training"
+    if 0 not in state.evaluated:
+        return "round 0 evaluation"
+    try:
+        rounds = spec.rounds if method(spec.method).protocol != "none" else 0
+    except UnknownMethodError:
+        rounds = spec.rounds
+    for r in range(1, rounds + 1):
+        taught = sum(1 for (round_, _) in state.episodes if round_ == r)
+        if taught < spec.episodes_per_round:
+            return f"round {r} teaching {taught}/{spec.episodes_per_round}"
+        if r not in state.trained:
+            return f"round {r} retraining"
+        if r not in state.evaluated:
+            return f"round {r} evaluation"
+    return "all rounds done, not closed (resume to finish)"
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -120,7 +147,7 @@ def _drive(session) -> int:
 
     A full disk stops it with a message naming the session: everything saved before stays, and
     `aia resume` carries on once there is space."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     from aia_engine.teach.loop import Progress as LoopProgress
     from aia_engine.teach.loop import run_session
@@ -135,14 +162,21 @@ def _drive(session) -> int:
         raise CliError(f"{session.path} is taught at the keyboard; continue it in the app: `aia teach`, then Resume")
     teacher = SimulatedHuman(profile(spec.teacher), corrects=m.protocol != "evaluative")
     columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-               TextColumn("{task.fields[note]}"), TimeElapsedColumn())
+               TextColumn("{task.fields[note]}"), TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn())
     with Progress(*columns, console=err_console) as bars:
         current: dict = {}
+        totals: dict = {}  # (phase, round) -> its total, as the loop announced it
 
         def bar(key, description, total):
             if key not in current:
                 current[key] = bars.add_task(description, total=total, note="")
             return current[key]
+
+        def on_phase(name, r, total):
+            totals[(name, r)] = total
+
+        def on_demo(done, total):
+            bars.update(bar(("demos", 0), "demonstrations", total), completed=done)
 
         def on_episode(r, k, summary):
             bars.update(bar(("teach", r), f"round {r} teaching", spec.episodes_per_round), completed=k + 1,
@@ -150,7 +184,7 @@ def _drive(session) -> int:
                              f"{summary['interventions']} take-over(s)")
 
         def on_epoch(r, epoch, loss, val):
-            total = spec.finetune_epochs if r > 0 else None
+            total = totals.get(("training", r))
             bars.update(bar(("train", r), f"round {r} training", total), completed=epoch,
                         note=f"loss {loss:.4f}" + (f" val {val:.4f}" if val is not None else ""))
 
@@ -163,7 +197,7 @@ def _drive(session) -> int:
         try:
             run_session(session, teacher, LoopProgress(
                 message=lambda text: bars.console.print(literal(text), highlight=False),
-                episode_done=on_episode, train_epoch=on_epoch, eval_episode=on_eval, round_done=on_round,
+                phase=on_phase, demo_recorded=on_demo, episode_done=on_episode, train_epoch=on_epoch, eval_episode=on_eval, round_done=on_round,
             ))
         except DiskFullError as exc:
             raise CliError(

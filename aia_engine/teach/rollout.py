@@ -8,6 +8,9 @@ recurrent state stays current and the teacher can judge what it *would* do. Labe
 - teacher in control, no command: source TEACHER, feedback IDLE (the arm holds still; not
   training data).
 
+A good or bad mark labels the agent's step only: given while the teacher is in control it
+labels nothing, and the step's record says so (``refused_mark``) so the operator can be told.
+
 Protocols: ``reactive`` (the agent acts until the teacher takes over), ``proactive`` (the teacher
 is in control for the whole episode: a full demonstration on the agent's start state),
 ``evaluative`` (the teacher only labels; take-overs are ignored).
@@ -39,6 +42,7 @@ class StepRecord:
     feedback: int
     result: StepResult
     interventions: int
+    refused_mark: str | None = None  # "good"/"bad": a mark given while the teacher was in control
 
 
 def run_teaching_episode(
@@ -88,7 +92,8 @@ def run_teaching_episode(
         result = env.step(action)
         recorder.add(obs, result, source, label)
         if on_step:
-            on_step(StepRecord(t, int(source), int(label), result, interventions))
+            refused = type(marked).__name__.lower() if in_control and marked is not None else None
+            on_step(StepRecord(t, int(source), int(label), result, interventions, refused))
         obs = result.observation
         if result.done:
             break
