@@ -73,8 +73,11 @@ def test_a_second_session_gets_round_0_from_the_cache_bit_for_bit(tmp_path):
     info = load_checkpoint(path).info
     assert info["session"] == "b" and info["pretraining_cache_key"] == event["cache_key"]
     assert load_checkpoint(path).training_seeds == load_checkpoint(first.checkpoint_path(0)).training_seeds
-    # ... and the same evaluation follows from the same weights.
-    assert second.state().evaluated[0]["success_rate"] == first.state().evaluated[0]["success_rate"]
+    # ... and so does round 0's evaluation: the same policy on the same scenes, copied too.
+    evaluated = second.state().evaluated[0]
+    assert evaluated["from_cache"] is True and first.state().evaluated[0]["from_cache"] is False
+    assert evaluated["success_rate"] == first.state().evaluated[0]["success_rate"]
+    assert second.eval_path(0).read_bytes() == first.eval_path(0).read_bytes()
 
 
 @pytest.mark.parametrize("change", [{"seed": 1}, {"updates": 3}, {"method_name": "aia"}])
@@ -83,6 +86,7 @@ def test_another_seed_setting_or_standardisation_misses(tmp_path, change):
     other = run(tmp_path / "b", **change)
     assert trained0(other)["from_cache"] is False
     assert trained0(other)["cache_key"] != trained0(base)["cache_key"]
+    assert other.state().evaluated[0]["from_cache"] is False
     # Demonstrations depend on the seed only: a new setting or method still reuses them.
     assert all(e["from_cache"] for e in demo_events(other)) == ("seed" not in change)
 
@@ -200,3 +204,28 @@ def test_an_unwritable_cache_only_loses_the_reuse(tmp_path, monkeypatch):
     monkeypatch.setenv(ENV_VAR, str(blocker))  # a file where the cache directory should be
     session = run(tmp_path / "a")
     assert session.state().finished and trained0(session)["from_cache"] is False
+
+
+def test_another_number_of_evaluation_episodes_evaluates_again(tmp_path):
+    run(tmp_path / "a")
+    spec = spec_from_options("push_button", "ceil", "typical", 0, 1, 2, 0, 2, 1, 2, 1)
+    session = create_session(spec, tmp_path / "b")
+    run_session(session, simulated_teacher(spec))
+    assert trained0(session)["from_cache"] is True  # the same round-0 policy ...
+    evaluated = session.state().evaluated[0]  # ... evaluated on two episodes, not one
+    assert evaluated["from_cache"] is False
+    assert json.loads(session.eval_path(0).read_text())["episodes"] == 2
+
+
+def test_a_damaged_cached_evaluation_is_evaluated_again(tmp_path):
+    first = run(tmp_path / "a")
+    key = first.state().evaluated[0]["cache_key"]
+    _entry_file("evaluations", key).write_text('{"task": "push_button", "episodes": 1, "success_rate": 1.0}')
+    messages = []
+    from aia_engine.teach.loop import Progress
+
+    session = make_session(tmp_path / "b")
+    run_session(session, simulated_teacher(session.spec), Progress(message=messages.append))
+    assert session.state().evaluated[0]["from_cache"] is False
+    assert any("ignored the cached evaluation" in m and "SHA-256" in m for m in messages)
+    assert session.eval_path(0).read_text() != ""

@@ -1,5 +1,5 @@
-"""Work a session can reuse: BC pre-training (and the demonstrations it trains on) done before
-on the same inputs.
+"""Work a session can reuse: BC pre-training, the demonstrations it trains on and the
+evaluation of its checkpoint, done before on the same inputs.
 
 Sessions that agree in everything that determines a piece of work get the same result, bit for
 bit: demonstrations are seeded, training is seeded. So that work is kept once, under the user
@@ -43,6 +43,8 @@ _KEY = re.compile(r"[0-9a-f]{%d}" % KEY_LENGTH)
 PRETRAINING_CODE = ("policy/*.py", "aia/*.py", "teach/processing.py", "teach/methods.py", "data/episode.py")
 # ... and of the code that records a demonstration (the task, its oracle, the simulator).
 DEMONSTRATION_CODE = ("tasks/**/*.py", "sim/**/*.py", "teach/demos.py", "teach/recorder.py", "data/episode.py")
+# ... and of the code that runs a policy on held-out scenes and sums up the outcomes.
+EVALUATION_CODE = ("policy/*.py", "tasks/**/*.py", "sim/**/*.py", "data/seeds.py", "stats.py")
 
 
 def cache_dir() -> Path:
@@ -115,6 +117,23 @@ def demonstration_determinants(task: str, session_seed: int, index: int, count: 
         "schema": SCHEMA, "kind": "demonstration", "task": task, "seed": session_seed,
         "index": index, "count": count,
         "versions": {**versions(DEMONSTRATION_CODE), "pybullet": version("pybullet")},
+    }
+
+
+def evaluation_determinants(checkpoint, task: str, episodes: int, seed: int) -> dict:
+    """Everything an evaluation depends on: the policy (its weights, normalisation and network,
+    and the training seeds it keeps clear of), the task, the number of episodes and the seed
+    of their scenes, and the code's versions (not the number of workers: the outcomes are the
+    same with any)."""
+    weights = hashlib.sha256()
+    for name, tensor in sorted(checkpoint.policy.state_dict().items()):
+        array = tensor.detach().contiguous().cpu().numpy()
+        weights.update(f"{name}:{array.dtype.str}:{array.shape}".encode() + array.tobytes())
+    return {
+        "schema": SCHEMA, "kind": "evaluation", "task": task, "episodes": episodes, "seed": seed,
+        "weights": weights.hexdigest(), "network": checkpoint.policy.config.as_dict(),
+        "norms": [checkpoint.proprio_norm.as_dict(), checkpoint.action_norm.as_dict()],
+        "training_seeds": sorted(checkpoint.training_seeds), "versions": versions(EVALUATION_CODE),
     }
 
 

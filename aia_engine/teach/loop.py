@@ -1,8 +1,8 @@
 """The round loop (the paper's Fig. 1), resumable at any point from the session journal.
 
 demonstrations -> BC pre-training (round 0, on the demonstrations standardised as the method
-standardises all of its data; both taken from the work cache, aia_engine/policy/cache.py, when
-the same inputs were done before) -> evaluation -> for each round: K teaching
+standardises all of its data) -> evaluation (these three taken from the work cache,
+aia_engine/policy/cache.py, when the same inputs were done before) -> for each round: K teaching
 episodes, each saved and journaled the moment it ends -> process, weight and aggregate
 everything so far -> fine-tune the previous round's policy -> evaluate -> next round.
 
@@ -217,8 +217,7 @@ def _pretrain(session: Session, method, progress: Progress, resources: Resources
     a checkpoint trained before on the same inputs is copied from the cache instead."""
     spec = session.spec
     recorded = _load_demos(session)
-    demos, weights = pretraining_set(recorded, method)
-    batches = max(1, int(np.ceil(len(demos) / TrainConfig().batch_size)))
+    batches = max(1, int(np.ceil(len(recorded) / TrainConfig().batch_size)))
     epochs = max(1, int(np.ceil(spec.pretrain_updates / batches)))
     config = TrainConfig(epochs=epochs, seed=spec.seed, threads=resources.train_threads)
     determinants = work_cache.pretraining_determinants(
@@ -228,6 +227,7 @@ def _pretrain(session: Session, method, progress: Progress, resources: Resources
     cache = work_cache.WorkCache("pretraining")
     if _cached_pretraining(session, cache, key, progress):
         return
+    demos, weights = pretraining_set(recorded, method)
     progress.message(
         f"pre-training on {len(demos)} demonstrations, standardised {method.standardisation_label()} "
         f"({epochs} epochs)"
@@ -321,8 +321,16 @@ def _finetune(
 
 
 def _evaluate(session: Session, round_: int, progress: Progress, resources: Resources) -> None:
+    """Evaluate a round's checkpoint; round 0's (the same policy in every session of the same
+    demonstrations and settings) is taken from the cache when it was evaluated before."""
     spec = session.spec
     checkpoint = session.checkpoint_path(round_)
+    policy = load_checkpoint(checkpoint)
+    cache, determinants = work_cache.WorkCache("evaluations"), None
+    if round_ == 0:
+        determinants = work_cache.evaluation_determinants(policy, spec.task, spec.eval_episodes, spec.seed)
+        if _cached_evaluation(session, cache, work_cache.digest(determinants), progress):
+            return
     done = [0]
 
     def tick(_):
@@ -334,11 +342,51 @@ def _evaluate(session: Session, round_: int, progress: Progress, resources: Reso
     report = evaluate(
         spec.task, checkpoint, spec.eval_episodes, seed=spec.seed,
         workers=resources.eval_workers or spec.eval_workers,
-        exclude_seeds=load_checkpoint(checkpoint).training_seeds, progress=tick,
+        exclude_seeds=policy.training_seeds, progress=tick,
     )
     record = report.as_dict()
     path = session.eval_path(round_)
-    write_bytes_atomic(path, (json.dumps(record, indent=2) + "\n").encode())
+    data = (json.dumps(record, indent=2) + "\n").encode()
+    write_bytes_atomic(path, data)
+    cached = {}
+    if determinants is not None:
+        key = work_cache.digest(determinants)
+        cache.put(key, data, "json", {"session": session.path.name}, determinants)
+        cached = {"from_cache": False, "cache_key": key}
     summary = {k: record[k] for k in ("success_rate", "interval95", "stage_rates", "mean_length", "seconds")}
-    session.journal.append("evaluated", round=round_, file=str(path.relative_to(session.path)), **summary)
+    session.journal.append("evaluated", round=round_, file=str(path.relative_to(session.path)), **summary, **cached)
     progress.round_done(round_, summary)
+
+
+def _cached_evaluation(session: Session, cache: work_cache.WorkCache, key: str, progress: Progress) -> bool:
+    """Round 0's evaluation from the cache entry ``key``, if there is a sound one (checked by
+    hash, then read as an evaluation record of the session's task and episode count)."""
+    found = cache.get(key)
+    problem = found.problem
+    record = None
+    if found.entry is not None:
+        try:
+            record = json.loads(found.entry.data)
+            summary = {k: record[k] for k in ("success_rate", "interval95", "stage_rates", "mean_length", "seconds")}
+            if record["task"] != session.spec.task or record["episodes"] != session.spec.eval_episodes:
+                raise ValueError
+        except (ValueError, KeyError, TypeError):
+            problem, record = "it is not an evaluation of this task and episode count", None
+    if problem:
+        progress.message(f"ignored the cached evaluation {key[:12]}: {problem}; evaluating again")
+    if record is None:
+        return False
+    t0 = time.perf_counter()
+    path = session.eval_path(0)
+    write_bytes_atomic(path, found.entry.data)
+    progress.message(
+        f"round 0: evaluation on {record['episodes']} held-out episodes taken from the cache (key {key[:12]}, "
+        f"evaluated by session {found.entry.meta.get('session', '?')})"
+    )
+    summary["seconds"] = round(time.perf_counter() - t0, 2)  # this session's time; the record keeps the original
+    session.journal.append(
+        "evaluated", round=0, file=str(path.relative_to(session.path)), **summary, from_cache=True, cache_key=key,
+        evaluated_seconds=record["seconds"],
+    )
+    progress.round_done(0, summary)
+    return True
