@@ -339,17 +339,19 @@ class Engine:
         self.clock.report(index + 1)
         self._check_stop()
 
+    # The status goes before the phase's own message, which an app may show in more detail.
+
     def _on_epoch(self, round_: int, epoch: int, loss: float, val: float | None) -> None:
         fields = self.clock.report(epoch)
+        self._send_status()
         self.writer.send({"type": "train_progress", "round": round_, "epoch": epoch,
                           "epochs": self.phase["total"], "loss": loss, "val_loss": val, **fields})
-        self._send_status()
         self._check_stop()
 
     def _on_eval(self, round_: int, done: int) -> None:
         fields = self.clock.report(done)
-        self.writer.send({"type": "eval_progress", "round": round_, **fields})
         self._send_status()
+        self.writer.send({"type": "eval_progress", "round": round_, **fields})
         self._check_stop()
 
     def _on_round(self, round_: int, summary: dict) -> None:

@@ -72,6 +72,11 @@ def test_every_long_phase_streams_a_count_a_total_and_an_eta(tmp_path):
             assert all(isinstance(m["eta_s"], float) and m["eta_s"] >= 0 for m in messages)
             assert messages[-1]["eta_s"] == 0.0
     assert [m["total"] for m in rec.of_type("train_progress")] == [m["epochs"] for m in rec.of_type("train_progress")]
+    # Each one follows its status (an app's status view must not paint over the epoch's detail).
+    for i, m in enumerate(rec.messages):
+        if m["type"] in ("train_progress", "eval_progress"):
+            before = rec.messages[i - 1]
+            assert before["type"] == "status" and before["done"] == m["done"], (before, m)
     training = [m for m in rec.of_type("status") if m["phase"] == "training" and m["round"] == 0]
     assert [m["done"] for m in training] == [0, 1, 2]  # the status follows it too
     teaching = [m for m in rec.of_type("status") if m["phase"] == "teaching"]
