@@ -1,7 +1,7 @@
 """Retraining between rounds, and pre-training: is the studio's training budget long enough?
 
 ``measure_pretrain``: BC on 20 demonstrations, processed as a method processes its round-0 data,
-for the session's pre-training updates and for ``long_factor`` times as many, scored on 6
+for ``long_factor`` times the session's pre-training updates, scored every few updates on 6
 held-out demonstrations processed the same way. The budget is long enough when the short
 schedule's validation loss is within 5% of the long one's.
 
@@ -19,11 +19,13 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import torch
 
 from aia_engine.policy.checkpoint import clone_policy
 from aia_engine.policy.config import TrainConfig
 from aia_engine.policy.dataset import SequenceDataset
 from aia_engine.policy.fit import fit_policy
+from aia_engine.policy.network import ConvLSTMPolicy
 from aia_engine.policy.train import evaluate_loss, train
 from aia_engine.tasks.env import TaskEnv
 from aia_engine.teach.demos import record_oracle_episode
@@ -80,28 +82,57 @@ def measure_retrain(
     }
 
 
-def measure_pretrain(task: str = "pick_and_lift", updates: int = 500, long_factor: int = 2, method: str = "ceil") -> dict:
-    """Pre-training for ``updates`` updates (as a session counts them: batches of the default
-    size over the demonstrations) against ``long_factor`` times as many, from the same seed."""
+def measure_pretrain(
+    task: str = "pick_and_lift", updates: int = 500, long_factor: int = 2, method: str = "ceil",
+    every: int = 50, seed: int = 0,
+) -> dict:
+    """Pre-training as a session runs it (all demonstrations, batches of the default size,
+    constant learning rate) for ``updates * long_factor`` updates, the validation loss on the
+    held-out demonstrations taken every ``every`` updates. With a constant learning rate and
+    one seed, the first N updates of the long run are exactly an N-update run, so one run
+    scores every shorter budget: ``budgets`` gives, for each N on the curve with 2N also on
+    it, loss(N) / loss(2N)."""
     processing = method_named(method)
     demos, weights = pretraining_set(record(task, range(0, 20), perturb=False), processing)
     held_out, _ = pretraining_set(record(task, range(200, 206), perturb=False), processing)
     batches = -(-len(demos) // TrainConfig().batch_size)
-    runs = {}
-    for name, wanted in (("short", updates), ("long", updates * long_factor)):
-        epochs = max(1, -(-wanted // batches))
-        t0 = time.perf_counter()
-        checkpoint, report = fit_policy(demos, TrainConfig(epochs=epochs, seed=0), weights=weights, val_fraction=0.0)
-        seconds = time.perf_counter() - t0
-        val = SequenceDataset(held_out, proprio_norm=checkpoint.proprio_norm, action_norm=checkpoint.action_norm)
-        runs[name] = {"updates": epochs * batches, "epochs": epochs, "seconds": round(seconds, 1),
-                      "train_loss": report.train_loss[-1], "val_loss": evaluate_loss(checkpoint.policy, val)}
+    epoch_of = lambda n: max(1, -(-n // batches))  # noqa: E731 - as the session rounds updates to epochs
+    short_epochs, long_epochs = epoch_of(updates), epoch_of(updates * long_factor)
+    marks = sorted({epoch_of(n) for n in range(every, updates * long_factor + 1, every)} | {short_epochs, long_epochs})
+    data = SequenceDataset(demos, weights)
+    val = SequenceDataset(held_out, proprio_norm=data.proprio_norm, action_norm=data.action_norm)
+    torch.manual_seed(seed)
+    policy = ConvLSTMPolicy()
+    curve: dict[int, dict] = {}
+    t0 = time.perf_counter()
+    timing = {"train": 0.0, "validation": 0.0}
+
+    def score(epoch: int, train_loss: float, _val: float | None) -> None:
+        if epoch not in marks:
+            return
+        t = time.perf_counter()
+        curve[epoch] = {"updates": epoch * batches, "train_loss": train_loss, "val_loss": evaluate_loss(policy, val),
+                        "seconds": round(t - t0 - timing["validation"], 1)}
+        timing["validation"] += time.perf_counter() - t
+
+    report = train(policy, data, TrainConfig(epochs=long_epochs, seed=seed), progress=score)
+    by_updates = {c["updates"]: c for c in curve.values()}
+    budgets = [
+        {"updates": n, "val_loss": c["val_loss"], "twice": 2 * n,
+         "ratio": c["val_loss"] / by_updates[2 * n]["val_loss"], "seconds": c["seconds"]}
+        for n, c in sorted(by_updates.items()) if 2 * n in by_updates
+    ]
+    short, long = curve[short_epochs], curve[long_epochs]
     return {
         "task": task,
         "method": method,
+        "seed": seed,
         "episodes": {"demos": len(demos), "held_out": len(held_out)},
         "frames": int(sum(ep.length for ep in demos)),
         "batch_size": TrainConfig().batch_size,
-        "runs": runs,
-        "short_vs_long": runs["short"]["val_loss"] / runs["long"]["val_loss"],
+        "frames_per_s": round(report.frames_per_second, 1),
+        "runs": {"short": {**short, "epochs": short_epochs}, "long": {**long, "epochs": long_epochs}},
+        "short_vs_long": short["val_loss"] / long["val_loss"],
+        "curve": [curve[e] for e in sorted(curve)],
+        "budgets": budgets,
     }

@@ -128,14 +128,19 @@ def cmd_bench_retrain(args: argparse.Namespace) -> int:
 def cmd_bench_pretrain(args: argparse.Namespace) -> int:
     from aia_engine.bench.retrain import measure_pretrain
 
-    r = measure_pretrain(args.task, updates=args.updates, long_factor=args.long_factor, method=args.method)
+    r = measure_pretrain(args.task, updates=args.updates, long_factor=args.long_factor, method=args.method,
+                         seed=args.seed)
     short, long = r["runs"]["short"], r["runs"]["long"]
     console.print(
         f"{r['task']}: pre-training on {r['episodes']['demos']} demonstrations as {r['method']} processes them "
-        f"({r['frames']} frames, batches of {r['batch_size']}): {short['updates']} updates in {short['seconds']:.0f} s, "
-        f"validation loss {short['val_loss']:.4f}; {long['updates']} updates in {long['seconds']:.0f} s, "
-        f"{long['val_loss']:.4f}; short/long {r['short_vs_long']:.3f}"
+        f"({r['frames']} frames, batches of {r['batch_size']}, {r['frames_per_s']:.0f} frames/s): "
+        f"{short['updates']} updates in {short['seconds']:.0f} s, validation loss {short['val_loss']:.4f}; "
+        f"{long['updates']} updates in {long['seconds']:.0f} s, {long['val_loss']:.4f}; "
+        f"short/long {r['short_vs_long']:.3f}"
     )
+    for b in r["budgets"]:
+        console.print(f"  {b['updates']:>5} updates ({b['seconds']:>6.0f} s): validation loss {b['val_loss']:.4f}, "
+                      f"{b['ratio']:.3f} of {b['twice']} updates'")
     _write_json(args.json, r)
     return 0
 
@@ -527,6 +532,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     pt.add_argument("--long-factor", type=count(limits.MAX_RETRAIN_FACTOR), default=2,
                     help=f"the long schedule's multiple (1-{limits.MAX_RETRAIN_FACTOR})")
     pt.add_argument("--method", type=method_name, default="ceil", help="process the demonstrations as this method does")
+    pt.add_argument("--seed", type=count(2**31 - 1, lowest=0), default=0, help="the training seed")
     pt.add_argument("--json", type=output_file, help="also write the figures to this JSON file")
     pt.set_defaults(func=cmd_bench_pretrain)
     oracle = bench_sub.add_parser("oracle", help="oracle success, plain and from perturbed states")
