@@ -8,6 +8,7 @@ from aia_engine.data.seeds import EVAL_BASE, RANGE, TEACH_BASE
 from aia_engine.limits import MAX_EPISODE_STEPS, MAX_SEED
 from aia_engine.sim.panda import CONTROL_DT, turn_toward
 from aia_engine.tasks.base import (
+    wrist_safe_yaw,
     DOWN, SETTLE_SPEED, Task, approach, braking_speed, limit_joint_speed,
 )
 from aia_engine.tasks.registry import task_class, task_names
@@ -107,6 +108,19 @@ def _task(velocity, finger_speed=0.0) -> Task:
 
 def _settled(velocity, direction=None) -> bool:
     return _task(velocity).settled(direction)
+
+
+def test_wrist_turn_keeps_the_margin_from_afar_but_not_once_arrived():
+    from aia_engine.sim.panda import LOWER, UPPER
+
+    # From afar: a target 0.1 rad short of the wrist's limit is refused for the one pi away.
+    assert wrist_safe_yaw(-(UPPER[6] - 0.1), 0.0, np.pi) == pytest.approx(np.pi - (UPPER[6] - 0.1))
+    # Arrived at a target 0.285 rad from the limit (inside the 0.3 margin, after the other
+    # joints moved): the last 5 mrad are turned, not a half turn the other way.
+    assert wrist_safe_yaw(-0.005, UPPER[6] - 0.29, np.pi) == pytest.approx(-0.005)
+    assert wrist_safe_yaw(0.005, LOWER[6] + 0.29, np.pi) == pytest.approx(0.005)
+    # Past the limit itself, even a short turn goes the other way.
+    assert wrist_safe_yaw(-0.02, UPPER[6] - 0.01, np.pi) == pytest.approx(np.pi - 0.02)
 
 
 def test_settled_means_stopped_or_already_on_the_next_phase():

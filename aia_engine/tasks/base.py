@@ -102,10 +102,15 @@ def wrist_safe_yaw(dyaw: float, wrist_angle: float, symmetry: float, margin: flo
     last arm joint away from its limits: IK tracks badly with that joint pinned.
 
     Turning the hand by +dyaw about the world z axis turns the pointing-down wrist by -dyaw.
+    A target needs ``margin`` from the limits only while the turn to it is at least that long,
+    and then as much as the turn left: the wrist's angle for one world yaw drifts as the other
+    joints move, and a fixed margin made the choice flip by ``symmetry`` on every step once
+    the wrist had arrived at a target on the margin's edge.
     """
     choices = sorted((dyaw + k * symmetry for k in range(-2, 3)), key=abs)
     for choice in choices:
-        if LOWER[6] + margin <= wrist_angle - choice <= UPPER[6] - margin:
+        keep = min(margin, abs(choice))
+        if LOWER[6] + keep <= wrist_angle - choice <= UPPER[6] - keep:
             return choice
     return dyaw
 
