@@ -462,3 +462,23 @@ def test_a_sweep_run_a_few_tasks_at_a_time_keeps_the_cells_of_earlier_runs():
     assert merged_cells(earlier, [cell("c", 0, episodes=10)]) == [
         cell("a", 0, "bc"), cell("c", 0, episodes=10)]
     assert merged_cells([], [cell("a", 0)]) == [cell("a", 0)]
+
+
+def test_costs_count_each_phase_once_where_it_ran(tiny_local):
+    from aia_engine.bench.sweep.cost import PHASES, sweep_costs
+
+    _, directory, _ = tiny_local
+    costs = sweep_costs(directory)
+    assert sorted(costs["median_base"]) == ["aia", "bc"] and costs["median_base"]["bc"]["n"] == 1
+    # aia-trunc-10's result is a copy of AIA's: no session, no cost of its own.
+    assert sorted(c["method"] for c in costs["cells"].values()) == ["aia", "bc", "ceil"]
+    for base in costs["bases"].values():
+        assert base["demos"] > 0 and base["pretraining"] > 0 and base["evaluation"] > 0
+        assert base["teaching"] == base["retraining"] == 0
+    for cell in costs["cells"].values():
+        # Round 0 is the base's: a cell never pays for it again.
+        assert cell["demos"] == cell["pretraining"] == 0
+        if cell["method"] != "bc":
+            assert cell["teaching"] > 0 and cell["retraining"] > 0 and cell["evaluation"] > 0
+    assert costs["total_seconds"] == pytest.approx(
+        sum(sum(v[k] for k in PHASES) for v in [*costs["bases"].values(), *costs["cells"].values()]), abs=0.5)

@@ -1,0 +1,85 @@
+"""Where a sweep's time goes: each session's phases, read from its journal.
+
+A base session (``shared/``) holds round 0: recording the demonstrations, pre-training, the
+first evaluation. A cell's session holds its rounds: teaching episodes, retraining, evaluation
+(its round 0 is its base's, repeated in its journal, and not counted again). Durations are the
+journal's own: a phase's ``seconds`` where the event records one, otherwise the time between the
+events that open and close it. Work taken from the cache counts what it took here (a copy),
+and the time it once took is shown beside it.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from collections import defaultdict
+from pathlib import Path
+
+from aia_engine.data.journal import read_journal
+
+PHASES = ("demos", "pretraining", "teaching", "retraining", "evaluation")
+SHARED_EVENT = "shared_round_0"
+
+
+def session_phases(journal: Path) -> dict[str, float]:
+    """Seconds per phase of one session, its shared round 0 left out."""
+    events = read_journal(journal).events
+    shared = any(e["event"] == SHARED_EVENT for e in events)
+    out = dict.fromkeys(PHASES, 0.0)
+    cached = 0.0
+    last = events[0]["time"] if events else 0.0
+    for e in events:
+        kind, round_ = e["event"], e.get("round", 0)
+        own = not (shared and round_ == 0)
+        if kind == "demo_saved" and own:
+            out["demos"] += e["time"] - last
+        elif kind == "episode_saved":
+            out["teaching"] += e["time"] - last
+        elif kind == "trained" and own:
+            out["pretraining" if round_ == 0 else "retraining"] += e.get("seconds", 0.0)
+            if e.get("from_cache"):
+                cached += e.get("trained_seconds") or 0.0
+        elif kind == "evaluated" and own:
+            out["evaluation"] += e.get("seconds", 0.0)
+        if kind in ("demo_saved", "episode_saved", "trained", "evaluated", "created", SHARED_EVENT):
+            last = e["time"]
+    return {**{k: round(v, 1) for k, v in out.items()}, "cached_once_took": round(cached, 1)}
+
+
+def sweep_costs(directory: Path) -> dict:
+    """Per base and per cell, the seconds of each phase; medians per method and kind."""
+    directory = Path(directory)
+    bases = {
+        str(p.parent.relative_to(directory / "shared")): session_phases(p / "journal.jsonl")
+        for p in sorted((directory / "shared").glob("*/*/session")) if (p / "journal.jsonl").is_file()
+    }
+    cells = {}
+    for result_file in sorted((directory / "cells").glob("*/*/*/result.json")):
+        result = json.loads(result_file.read_text())
+        journal = result_file.parent / "session" / "journal.jsonl"
+        if result.get("same_configuration_as") or not journal.is_file():
+            continue
+        cells[result["id"]] = {"method": result["method"], "task": result["task"], "base": result["base"],
+                               **session_phases(journal)}
+    by_method: dict[str, list[dict]] = defaultdict(list)
+    for c in cells.values():
+        by_method[c["method"]].append(c)
+    by_base_method: dict[str, list[dict]] = defaultdict(list)
+    for name, b in bases.items():  # TASK/sS-dN-HASH[-METHOD] (config.Base.id)
+        by_base_method["-".join(name.split("/", 1)[1].split("-")[3:]) or "bc"].append(b)
+    return {
+        "bases": bases,
+        "cells": cells,
+        "median_base": {m: _medians(v) for m, v in sorted(by_base_method.items())},
+        "median_cell": {m: _medians(v) for m, v in sorted(by_method.items())},
+        "total_seconds": round(sum(_total(b) for b in bases.values()) + sum(_total(c) for c in cells.values()), 1),
+    }
+
+
+def _total(phases: dict) -> float:
+    return sum(phases[k] for k in PHASES)
+
+
+def _medians(rows: list[dict]) -> dict:
+    return {**{k: round(statistics.median(r[k] for r in rows), 1) for k in PHASES},
+            "total": round(statistics.median(_total(r) for r in rows), 1), "n": len(rows)}
