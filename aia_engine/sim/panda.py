@@ -98,7 +98,9 @@ class Panda:
     def __init__(self, world: World) -> None:
         self.world = world
         b = world.bullet
-        self.body = b.loadURDF(str(light_urdf()), (0, 0, 0), useFixedBase=True)
+        self.body = world.register_body(
+            "panda", b.loadURDF(str(light_urdf()), (0, 0, 0), useFixedBase=True)
+        )
         for link in range(-1, 12):
             grey = 0.25 if link in (-1, 3, 7) else 0.92
             b.changeVisualShape(self.body, link, rgbaColor=[grey, grey, grey + 0.02, 1.0])

@@ -48,6 +48,27 @@ class Part:
             raise ValueError(f"unknown shape kind {self.kind!r}; use 'box' or 'cylinder'")
 
 
+@dataclass(frozen=True)
+class Link:
+    """A body's one moving part on a joint to its base, placed in the base's frame.
+
+    ``joint`` is "prismatic" (a button's cap) or "revolute" (a door), moving along or about
+    ``axis`` between ``limits``; ``inertial_position`` is the link's centre of mass in its
+    own frame.
+    """
+
+    shapes: tuple[int, int]  # collision, visual: from ``World.shape`` or ``World.shapes``
+    mass: float
+    position: Sequence[float]
+    joint: Literal["prismatic", "revolute"]
+    axis: Sequence[float]
+    limits: tuple[float, float]
+    inertial_position: Sequence[float] = (0.0, 0.0, 0.0)
+
+
+_JOINT_TYPES = {"prismatic": p.JOINT_PRISMATIC, "revolute": p.JOINT_REVOLUTE}
+
+
 class World:
     """A physics server with a table whose top is the plane z = 0."""
 
@@ -63,8 +84,9 @@ class World:
         b.setGravity(0.0, 0.0, -9.81)
         b.setTimeStep(1.0 / PHYSICS_HZ)
         b.setPhysicsEngineParameter(numSolverIterations=50, deterministicOverlappingPairs=1)
+        self.bodies: dict[str, int] = {}
         self.table = self.add_box(
-            (0.75, 0.75, 0.025), (0.35, 0.0, TABLE_TOP_Z - 0.025), mass=0.0, rgba=TABLE_COLOUR
+            "table", (0.75, 0.75, 0.025), (0.35, 0.0, TABLE_TOP_Z - 0.025), mass=0.0, rgba=TABLE_COLOUR
         )
 
     def step(self) -> None:
@@ -77,41 +99,38 @@ class World:
             self.bullet.disconnect()
             self.bullet = None
 
-    # -- procedural objects -------------------------------------------------------------
+    # -- named bodies (as panda-gym's ``sim.create_box(body_name=...)``) ------------------
 
-    def add_box(
-        self,
-        half_extents: Sequence[float],
-        position: Sequence[float],
-        yaw: float = 0.0,
-        mass: float = 0.1,
-        rgba: Sequence[float] = (0.8, 0.2, 0.2, 1.0),
-        friction: float = OBJECT_FRICTION,
-    ) -> int:
-        b = self.bullet
-        col = b.createCollisionShape(b.GEOM_BOX, halfExtents=list(half_extents))
-        vis = b.createVisualShape(b.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=list(rgba))
-        body = b.createMultiBody(
-            mass, col, vis, list(position), b.getQuaternionFromEuler((0.0, 0.0, yaw))
-        )
-        self.set_friction(body, friction)
+    def register_body(self, name: str, body: int) -> int:
+        """Name ``body`` so that tests and tools can find it; every name once per scene."""
+        if name in self.bodies:
+            raise ValueError(f"a body named {name!r} is already in this scene; give each body its own name")
+        self.bodies[name] = body
         return body
 
-    def add_cylinder(
-        self,
-        radius: float,
-        height: float,
-        position: Sequence[float],
-        mass: float = 0.1,
-        rgba: Sequence[float] = (0.2, 0.6, 0.2, 1.0),
-        friction: float = OBJECT_FRICTION,
-    ) -> int:
+    def body(self, name: str) -> int:
+        """The id of the body named ``name``."""
+        try:
+            return self.bodies[name]
+        except KeyError:
+            raise KeyError(f"no body named {name!r}; this scene has {', '.join(self.bodies)}") from None
+
+    def shape(self, kind: Literal["box", "cylinder"], size: Sequence[float], rgba: Sequence[float]):
+        """The collision and visual shape of one box (half extents) or cylinder (radius,
+        height) centred on its body's frame."""
         b = self.bullet
-        col = b.createCollisionShape(b.GEOM_CYLINDER, radius=radius, height=height)
-        vis = b.createVisualShape(b.GEOM_CYLINDER, radius=radius, length=height, rgbaColor=list(rgba))
-        body = b.createMultiBody(mass, col, vis, list(position))
-        self.set_friction(body, friction)
-        return body
+        if kind == "box":
+            col = b.createCollisionShape(b.GEOM_BOX, halfExtents=list(size))
+            vis = b.createVisualShape(b.GEOM_BOX, halfExtents=list(size), rgbaColor=list(rgba))
+        elif kind == "cylinder":
+            radius, height = size
+            col = b.createCollisionShape(b.GEOM_CYLINDER, radius=radius, height=height)
+            vis = b.createVisualShape(
+                b.GEOM_CYLINDER, radius=radius, length=height, rgbaColor=list(rgba)
+            )
+        else:
+            raise ValueError(f"unknown shape kind {kind!r}; use 'box' or 'cylinder'")
+        return col, vis
 
     def shapes(self, parts: Sequence[Part]) -> tuple[int, int]:
         """The collision shape (-1 when no part collides) and the visual shape of ``parts``,
@@ -135,8 +154,35 @@ class World:
         )
         return col, vis
 
+    def add_box(
+        self,
+        name: str,
+        half_extents: Sequence[float],
+        position: Sequence[float],
+        yaw: float = 0.0,
+        mass: float = 0.1,
+        rgba: Sequence[float] = (0.8, 0.2, 0.2, 1.0),
+        friction: float = OBJECT_FRICTION,
+    ) -> int:
+        shapes = self.shape("box", half_extents, rgba)
+        return self.add_body(name, shapes, position, yaw, mass, friction)
+
+    def add_cylinder(
+        self,
+        name: str,
+        radius: float,
+        height: float,
+        position: Sequence[float],
+        mass: float = 0.1,
+        rgba: Sequence[float] = (0.2, 0.6, 0.2, 1.0),
+        friction: float = OBJECT_FRICTION,
+    ) -> int:
+        shapes = self.shape("cylinder", (radius, height), rgba)
+        return self.add_body(name, shapes, position, 0.0, mass, friction)
+
     def add_compound(
         self,
+        name: str,
         parts: Sequence[Part],
         position: Sequence[float],
         yaw: float = 0.0,
@@ -144,18 +190,83 @@ class World:
         friction: float = OBJECT_FRICTION,
     ) -> int:
         """A rigid body made of several shapes."""
+        return self.add_body(name, self.shapes(parts), position, yaw, mass, friction)
+
+    def add_body(
+        self,
+        name: str,
+        shapes: tuple[int, int],
+        position: Sequence[float],
+        yaw: float = 0.0,
+        mass: float = 0.0,
+        friction: float = OBJECT_FRICTION,
+        link: Link | None = None,
+    ) -> int:
+        """A body from its base's (collision, visual) shapes, turned by ``yaw`` about z, with
+        at most one ``link`` on a joint (a button's cap, a door)."""
         b = self.bullet
-        col, vis = self.shapes(parts)
-        body = b.createMultiBody(
-            mass, col, vis, list(position), b.getQuaternionFromEuler((0.0, 0.0, yaw))
-        )
+        col, vis = shapes
+        orientation = b.getQuaternionFromEuler((0.0, 0.0, yaw))
+        if link is None:
+            body = b.createMultiBody(mass, col, vis, list(position), orientation)
+        else:
+            link_col, link_vis = link.shapes
+            body = b.createMultiBody(
+                mass, col, vis, list(position), orientation,
+                linkMasses=[link.mass],
+                linkCollisionShapeIndices=[link_col],
+                linkVisualShapeIndices=[link_vis],
+                linkPositions=[list(link.position)],
+                linkOrientations=[[0, 0, 0, 1]],
+                linkInertialFramePositions=[list(link.inertial_position)],
+                linkInertialFrameOrientations=[[0, 0, 0, 1]],
+                linkParentIndices=[0],
+                linkJointTypes=[_JOINT_TYPES[link.joint]],
+                linkJointAxis=[list(link.axis)],
+            )
         self.set_friction(body, friction)
-        return body
+        if link is not None:
+            b.changeDynamics(body, 0, jointLowerLimit=link.limits[0], jointUpperLimit=link.limits[1])
+        return self.register_body(name, body)
 
     def set_friction(self, body: int, friction: float) -> None:
         b = self.bullet
         for link in range(-1, b.getNumJoints(body)):
             b.changeDynamics(body, link, lateralFriction=friction, spinningFriction=0.001)
+
+    # -- joints and constraints -----------------------------------------------------------
+
+    def joint_position(self, body: int) -> float:
+        """The position of a body's one joint (m or rad)."""
+        return self.bullet.getJointState(body, 0)[0]
+
+    def set_joint_position(self, body: int, position: float) -> None:
+        self.bullet.resetJointState(body, 0, position)
+
+    def spring(self, body: int, rest: float, force: float) -> None:
+        """A motor that pulls the body's joint back toward ``rest`` with at most ``force``."""
+        b = self.bullet
+        b.setJointMotorControl2(body, 0, b.POSITION_CONTROL, targetPosition=rest, force=force)
+
+    def joint_friction(self, body: int, force: float) -> None:
+        """Friction on the body's joint: a velocity motor toward rest is PyBullet's joint
+        friction, holding the joint wherever it is left."""
+        b = self.bullet
+        b.setJointMotorControl2(body, 0, b.VELOCITY_CONTROL, targetVelocity=0.0, force=force)
+
+    def pin(self, body: int, position: Sequence[float], yaw: float, max_force: float) -> int:
+        """Hold ``body`` at a pose with a fixed constraint that gives way above ``max_force``;
+        returns the constraint for ``unpin``."""
+        b = self.bullet
+        constraint = b.createConstraint(
+            body, -1, -1, -1, b.JOINT_FIXED, [0, 0, 0], [0, 0, 0], list(position),
+            childFrameOrientation=b.getQuaternionFromEuler((0.0, 0.0, yaw)),
+        )
+        b.changeConstraint(constraint, maxForce=max_force)
+        return constraint
+
+    def unpin(self, constraint: int) -> None:
+        self.bullet.removeConstraint(constraint)
 
     # -- state queries -------------------------------------------------------------------
 
@@ -164,6 +275,17 @@ class World:
         if link < 0:
             return np.asarray(b.getBasePositionAndOrientation(body)[0])
         return np.asarray(b.getLinkState(body, link, computeForwardKinematics=True)[4])
+
+    def rotation(self, body: int) -> np.ndarray:
+        """The body's orientation as a 3 x 3 matrix (its columns: the body's axes)."""
+        b = self.bullet
+        orn = b.getBasePositionAndOrientation(body)[1]
+        return np.asarray(b.getMatrixFromQuaternion(orn)).reshape(3, 3)
+
+    def point_on(self, body: int, offset: Sequence[float]) -> np.ndarray:
+        """Where a point given in the body's frame (``offset`` from its origin) is in the
+        world, following the body as it moves, tilts or falls."""
+        return self.position(body) + self.rotation(body) @ offset
 
     def yaw(self, body: int, link: int = -1) -> float:
         b = self.bullet

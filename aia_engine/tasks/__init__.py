@@ -1,6 +1,8 @@
-"""The six manipulation tasks, their oracles and the sub-stage metric."""
+"""The six manipulation tasks, their oracles and the sub-stage metric.
 
-from aia_engine.tasks.base import CORRECT_TRAJECTORY, Command, Task
+The registry (``aia_engine.tasks.registry``) lists the tasks without importing them.
+"""
+
 from aia_engine.tasks.registry import UnknownTaskError, make_task, task_class, task_names
 
-__all__ = ["CORRECT_TRAJECTORY", "Command", "Task", "UnknownTaskError", "make_task", "task_class", "task_names"]
+__all__ = ["UnknownTaskError", "make_task", "task_class", "task_names"]

@@ -37,6 +37,14 @@ FINGERS_SETTLED = 0.005  # m/s: fingers moving slower than this have finished th
 ON_COURSE_COS = np.cos(np.radians(15.0))  # moving within this of the next phase's direction
 DOWN = np.array([0.0, 0.0, -1.0])
 
+# The top-down grasp every picking task shares (``Task.grasp_from_above``).
+GRASP_HOVER = 0.10  # m: the pre-grasp point above the grasp point
+GRASP_CENTRED = 0.01  # m: centred this well above it, the hand may descend
+GRASP_HOVER_XY = 0.02  # m: centred worse than this, the hand goes back up to the hover height
+GRASP_LOWEST = 0.02  # m: the lowest the hand centres from, above the grasp point
+GRASP_REACHED = 0.005  # m: the hand this close above the grasp point closes the fingers
+MISSED_GRASP = 0.004  # m: fingers closed this much narrower than the object hold nothing
+
 
 @dataclass(frozen=True)
 class Command:
@@ -45,6 +53,11 @@ class Command:
     dpos: np.ndarray
     dyaw: float = 0.0
     gripper: float = 1.0  # >= 0 open, < 0 close
+
+    @classmethod
+    def stay(cls, gripper: float) -> Command:
+        """No motion: the hand waits where it is, the gripper commanded to ``gripper``."""
+        return cls(np.zeros(3), 0.0, gripper)
 
 
 def braking_speed(distance: float, max_accel: float, dt: float = CONTROL_DT) -> float:
@@ -162,6 +175,28 @@ class Task(ABC):
         dpos = approach(robot.ee_position(), robot.ee_velocity(), goal, MAX_SPEED, MAX_ACCEL)
         turn = approach([0.0], [robot.ee_yaw_rate()], [dyaw], MAX_YAW_RATE, MAX_YAW_ACCEL)
         return Command(dpos, float(turn[0]), gripper)
+
+    def grasp_from_above(
+        self, point, width: float, dyaw: float, yaw_tolerance: float = 0.08
+    ) -> Command:
+        """The oracle's top-down grasp of an object ``width`` across the fingers at ``point``
+        (while not holding it): fingers open, turn by ``dyaw`` and centre above it and stop;
+        only then descend onto it and stop; then close. Fingers that closed on nothing open
+        again while the hand backs off upward."""
+        robot = self.robot
+        ee = robot.ee_position()
+        if robot.gripper_opening() < width - MISSED_GRASP:
+            return self.move_to([ee[0], ee[1], point[2] + GRASP_HOVER], 1.0)
+        xy_error = np.linalg.norm(ee[:2] - point[:2])
+        if xy_error > GRASP_CENTRED or abs(dyaw) > yaw_tolerance or not self.settled(DOWN):
+            if xy_error > GRASP_HOVER_XY:
+                height = point[2] + GRASP_HOVER
+            else:
+                height = point[2] + np.clip(ee[2] - point[2], GRASP_LOWEST, GRASP_HOVER)
+            return self.move_to([point[0], point[1], height], 1.0, dyaw)
+        if ee[2] - point[2] > GRASP_REACHED or not self.settled():
+            return self.move_to(point, 1.0, dyaw)
+        return Command.stay(-1.0)
 
     def settled(self, next_direction=None) -> bool:
         """The hand has stopped at its waypoint, or is already on its way along

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from aia_engine.sim.world import Part
+from aia_engine.sim.world import Link, Part
 from aia_engine.tasks.base import CORRECT_TRAJECTORY, DOWN, Command, Task, wrap_angle
-from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
 
 # The body's local frame: +x out of the front face (toward the robot), z up from the table.
@@ -52,7 +51,6 @@ def push_point(centre: np.ndarray, yaw: float, angle: float, gap: float) -> np.n
     return hinge + PUSH_RADIUS * along + (DOOR_THICKNESS / 2 + gap) * outward
 
 
-@register
 class CloseMicrowave(Task):
     name = "close_microwave"
     description = "push the open microwave door shut"
@@ -69,22 +67,18 @@ class CloseMicrowave(Task):
                 break
         self.centre, self.body_yaw, self.start_angle = centre, float(yaw), float(start)
         self.microwave = self._build_body()
-        b = self.world.bullet
-        b.resetJointState(self.microwave, 0, self.start_angle)
-        # A velocity motor toward rest is PyBullet's joint friction.
-        b.setJointMotorControl2(
-            self.microwave, 0, b.VELOCITY_CONTROL, targetVelocity=0.0, force=HINGE_FRICTION
-        )
+        self.world.set_joint_position(self.microwave, self.start_angle)
+        self.world.joint_friction(self.microwave, HINGE_FRICTION)
 
     def _build_body(self) -> int:
-        w, b = self.world, self.world.bullet
+        w = self.world
         front = DEPTH / 2 + 0.001
         cavity_half = (0.001, DOOR_WIDTH / 2 - 0.015, HEIGHT / 2 - 0.015)
         cavity_at = (front, HINGE[1] + DOOR_WIDTH / 2, 0)
         panel_half = (0.001, (WIDTH - DOOR_WIDTH) / 2 - 0.01, HEIGHT / 2 - 0.02)
         panel_at = (front, (HINGE[1] + DOOR_WIDTH + WIDTH / 2) / 2, 0)
         # The cavity and the control panel are only painted on the housing's front face.
-        housing_col, housing_vis = w.shapes([
+        housing = w.shapes([
             Part("box", (DEPTH / 2, WIDTH / 2, HEIGHT / 2), (0, 0, 0), HOUSING_COLOUR),
             Part("box", cavity_half, cavity_at, CAVITY_COLOUR, collide=False),
             Part("box", panel_half, panel_at, PANEL_COLOUR, collide=False),
@@ -92,34 +86,28 @@ class CloseMicrowave(Task):
         # The door's frame sits on the hinge; closed, the door extends along local +y.
         door_half = (DOOR_THICKNESS / 2, DOOR_WIDTH / 2, HEIGHT / 2)
         handle_at = (DOOR_THICKNESS / 2 + 0.008, DOOR_WIDTH - 0.02, 0)
-        door_col, door_vis = w.shapes([
-            Part("box", door_half, (0, DOOR_WIDTH / 2, 0), DOOR_COLOUR),
-            Part("box", (0.008, 0.006, 0.05), handle_at, HANDLE_COLOUR),
-        ])
-        body = b.createMultiBody(
-            0.0, housing_col, housing_vis, [*self.centre, HEIGHT / 2],
-            b.getQuaternionFromEuler((0, 0, self.body_yaw)),
-            linkMasses=[0.5],
-            linkCollisionShapeIndices=[door_col],
-            linkVisualShapeIndices=[door_vis],
-            linkPositions=[[HINGE[0], HINGE[1], 0.0]],
-            linkOrientations=[[0, 0, 0, 1]],
-            linkInertialFramePositions=[[0, DOOR_WIDTH / 2, 0]],
-            linkInertialFrameOrientations=[[0, 0, 0, 1]],
-            linkParentIndices=[0],
-            linkJointTypes=[b.JOINT_REVOLUTE],
-            linkJointAxis=[[0, 0, -1]],  # a positive angle swings the door out toward +x
+        door = Link(
+            w.shapes([
+                Part("box", door_half, (0, DOOR_WIDTH / 2, 0), DOOR_COLOUR),
+                Part("box", (0.008, 0.006, 0.05), handle_at, HANDLE_COLOUR),
+            ]),
+            mass=0.5,
+            position=(HINGE[0], HINGE[1], 0.0),
+            joint="revolute",
+            axis=(0, 0, -1),  # a positive angle swings the door out toward +x
+            limits=(0.0, np.radians(110.0)),
+            inertial_position=(0, DOOR_WIDTH / 2, 0),
         )
-        w.set_friction(body, 0.8)
-        b.changeDynamics(body, 0, jointLowerLimit=0.0, jointUpperLimit=np.radians(110.0))
-        return body
+        return w.add_body(
+            "microwave", housing, [*self.centre, HEIGHT / 2], self.body_yaw, friction=0.8, link=door
+        )
 
     def target_bodies(self) -> list[int]:
         return [self.microwave]
 
     def angle(self) -> float:
         """How far the door is open, rad (0 shut)."""
-        return self.world.bullet.getJointState(self.microwave, 0)[0]
+        return self.world.joint_position(self.microwave)
 
     def _door_coordinates(self) -> tuple[float, float]:
         """The end effector's position along the door from the hinge and off its outer face."""

@@ -4,19 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from aia_engine.tasks.base import CORRECT_TRAJECTORY, DOWN, Command, Task, grasp_yaw
-from aia_engine.tasks.registry import register
+from aia_engine.tasks.base import CORRECT_TRAJECTORY, GRASP_HOVER, Command, Task, grasp_yaw
 from aia_engine.tasks.scatter import scatter
 
 HALF = 0.02  # block half size
 TARGET_COLOUR = (0.85, 0.1, 0.1, 1.0)
 DISTRACTOR_COLOURS = [(0.1, 0.3, 0.85, 1.0), (0.1, 0.7, 0.2, 1.0), (0.9, 0.8, 0.1, 1.0)]
-HOVER = 0.10  # pre-grasp height above the block centre
 LIFT_Z = 0.25  # zone: block centre above this height ...
 ZONE_XY = 0.30  # ... and within this distance of the robot's workspace centre
 
 
-@register
 class PickAndLift(Task):
     name = "pick_and_lift"
     description = "grasp the red block among distractors and lift it into the zone above the table"
@@ -27,10 +24,12 @@ class PickAndLift(Task):
         spots = scatter(rng, 3, min_distance=0.09)
         yaws = rng.uniform(-np.pi / 4, np.pi / 4, size=3)
         colours = [DISTRACTOR_COLOURS[i] for i in rng.choice(3, size=2, replace=False)]
-        self.target = w.add_box([HALF] * 3, [*spots[0], HALF], yaws[0], mass=0.08, rgba=TARGET_COLOUR)
+        self.target = w.add_box(
+            "block", [HALF] * 3, [*spots[0], HALF], yaws[0], mass=0.08, rgba=TARGET_COLOUR
+        )
         self.distractors = [
-            w.add_box([HALF] * 3, [*xy, HALF], yaw, mass=0.08, rgba=colour)
-            for xy, yaw, colour in zip(spots[1:], yaws[1:], colours)
+            w.add_box(f"distractor_{i}", [HALF] * 3, [*xy, HALF], yaw, mass=0.08, rgba=colour)
+            for i, (xy, yaw, colour) in enumerate(zip(spots[1:], yaws[1:], colours), start=1)
         ]
 
     def target_bodies(self) -> list[int]:
@@ -52,7 +51,7 @@ class PickAndLift(Task):
         return [near, grasped, lifted]
 
     def first_subgoal(self) -> np.ndarray:
-        return self._block() + [0, 0, HOVER]
+        return self._block() + [0, 0, GRASP_HOVER]
 
     def oracle(self) -> Command:
         robot = self.robot
@@ -60,17 +59,6 @@ class PickAndLift(Task):
         dyaw = grasp_yaw(robot.ee_yaw(), self.world.yaw(self.target))
         if robot.is_grasping(self.target):
             if self.gripper_busy():  # the fingers still closing on it
-                return Command(np.zeros(3), 0.0, -1.0)
+                return Command.stay(-1.0)
             return self.move_to([block[0], block[1], LIFT_Z + 0.05] + ee - block, -1.0)
-        xy_error = np.linalg.norm(ee[:2] - block[:2])
-        closed = robot.gripper_opening() < 2 * HALF - 0.004
-        if closed:
-            # Closed but not holding: open and back off upward.
-            return self.move_to([ee[0], ee[1], block[2] + HOVER], 1.0)
-        if xy_error > 0.01 or abs(dyaw) > 0.08 or not self.settled(DOWN):
-            # Align above the block and stop there first; only then descend.
-            height = block[2] + (HOVER if xy_error > 0.02 else np.clip(ee[2] - block[2], 0.02, HOVER))
-            return self.move_to([block[0], block[1], height], 1.0, dyaw)
-        if ee[2] - block[2] > 0.005 or not self.settled():
-            return self.move_to(block, 1.0, dyaw)
-        return Command(np.zeros(3), 0.0, -1.0)
+        return self.grasp_from_above(block, 2 * HALF, dyaw)

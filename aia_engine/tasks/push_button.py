@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from aia_engine.sim.world import Link
 from aia_engine.tasks.base import CORRECT_TRAJECTORY, DOWN, Command, Task
-from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
 
 BASE_HALF = (0.045, 0.045, 0.015)  # the housing, resting on the table
@@ -22,42 +22,28 @@ FINGERTIP_BELOW_EE = 0.011  # the closed fingertips reach this far below the end
 PRESS_DEPTH = 0.02  # the oracle aims the fingertips this far below the resting cap top (arm lag)
 
 
-@register
 class PushButton(Task):
     name = "push_button"
     description = "close the gripper and press the red button down"
     stage_names = (CORRECT_TRAJECTORY, "approach button", "press correctly")
 
     def build(self, rng: np.random.Generator) -> None:
-        b = self.world.bullet
+        w = self.world
         (xy,) = scatter(rng, 1, min_distance=0.0)
         yaw = rng.uniform(-np.pi / 4, np.pi / 4)  # the square housing repeats every 90 deg
-        base_col = b.createCollisionShape(b.GEOM_BOX, halfExtents=BASE_HALF)
-        base_vis = b.createVisualShape(b.GEOM_BOX, halfExtents=BASE_HALF, rgbaColor=BASE_COLOUR)
-        cap_col = b.createCollisionShape(b.GEOM_CYLINDER, radius=CAP_RADIUS, height=CAP_HEIGHT)
-        cap_vis = b.createVisualShape(
-            b.GEOM_CYLINDER, radius=CAP_RADIUS, length=CAP_HEIGHT, rgbaColor=CAP_COLOUR
-        )
+        housing = w.shape("box", BASE_HALF, BASE_COLOUR)
         # The cap rides on a vertical prismatic joint: 0 released, negative pressed.
-        self.button = b.createMultiBody(
-            0.0, base_col, base_vis, [*xy, BASE_HALF[2]], b.getQuaternionFromEuler((0, 0, yaw)),
-            linkMasses=[0.05],
-            linkCollisionShapeIndices=[cap_col],
-            linkVisualShapeIndices=[cap_vis],
-            linkPositions=[[0.0, 0.0, CAP_REST_TOP - CAP_HEIGHT / 2 - BASE_HALF[2]]],
-            linkOrientations=[[0, 0, 0, 1]],
-            linkInertialFramePositions=[[0, 0, 0]],
-            linkInertialFrameOrientations=[[0, 0, 0, 1]],
-            linkParentIndices=[0],
-            linkJointTypes=[b.JOINT_PRISMATIC],
-            linkJointAxis=[[0, 0, 1]],
+        cap = Link(
+            w.shape("cylinder", (CAP_RADIUS, CAP_HEIGHT), CAP_COLOUR),
+            mass=0.05,
+            position=(0.0, 0.0, CAP_REST_TOP - CAP_HEIGHT / 2 - BASE_HALF[2]),
+            joint="prismatic",
+            axis=(0, 0, 1),
+            limits=(-MAX_TRAVEL, 0.0),
         )
-        self.world.set_friction(self.button, 1.0)
-        b.changeDynamics(self.button, 0, jointLowerLimit=-MAX_TRAVEL, jointUpperLimit=0.0)
-        # The spring: a position motor toward the released pose with a small force limit.
-        b.setJointMotorControl2(
-            self.button, 0, b.POSITION_CONTROL, targetPosition=0.0, force=SPRING_FORCE
-        )
+        self.button = w.add_body("button", housing, [*xy, BASE_HALF[2]], yaw, friction=1.0, link=cap)
+        # The spring: a motor toward the released pose with a small force limit.
+        w.spring(self.button, rest=0.0, force=SPRING_FORCE)
         self.cap_xy = np.asarray(xy, dtype=float)
 
     def target_bodies(self) -> list[int]:
@@ -65,7 +51,7 @@ class PushButton(Task):
 
     def travel(self) -> float:
         """How far the cap is pushed down, m."""
-        return -self.world.bullet.getJointState(self.button, 0)[0]
+        return -self.world.joint_position(self.button)
 
     def _cap_top(self) -> np.ndarray:
         """The released cap's top centre (fixed: the housing does not move)."""
@@ -89,7 +75,7 @@ class PushButton(Task):
         closed = robot.gripper_opening() < 0.01
         if not closed or not self.fingers_settled():
             # Close the fingers into a pad first, where the hand is.
-            return Command(np.zeros(3), 0.0, -1.0)
+            return Command.stay(-1.0)
         if xy_error > 0.008 or not self.settled(DOWN):
             # Centre above the cap and stop; only then press.
             height = HOVER if xy_error > 0.02 else np.clip(ee[2] - top[2], 0.02, HOVER)

@@ -7,8 +7,7 @@ from itertools import combinations
 import numpy as np
 
 from aia_engine.sim.world import Part
-from aia_engine.tasks.base import CORRECT_TRAJECTORY, DOWN, Command, Task, grasp_yaw
-from aia_engine.tasks.registry import register
+from aia_engine.tasks.base import CORRECT_TRAJECTORY, GRASP_HOVER, Command, Task, grasp_yaw
 from aia_engine.tasks.scatter import WORKSPACE_CENTRE, WORKSPACE_HALF
 
 RUBBISH_HALF = (0.018, 0.016, 0.016)  # the main crumpled box; a smaller lump sits on top
@@ -20,13 +19,11 @@ BIN_HALF, BIN_HEIGHT, BIN_WALL = 0.07, 0.10, 0.01  # outer half width, rim heigh
 BIN_INNER = BIN_HALF - BIN_WALL
 BIN_COLOUR = (0.3, 0.45, 0.75, 1.0)
 BIN_CLEARANCE = 0.20  # bin centre to rubbish: the hand can descend on the rubbish beside the bin
-HOVER = 0.10  # pre-grasp height above the rubbish centre
 OBSERVE_Z = 0.25  # "return to observe": the EE back up at this height with the rubbish
 CARRY_Z = 0.28  # carry height: the lift stops here, above OBSERVE_Z
 DROP_XY = 0.02  # release once the rubbish is this close to the bin's centre line
 
 
-@register
 class PutRubbishInBin(Task):
     name = "put_rubbish_in_bin"
     description = "pick up the rubbish among the tomatoes and drop it in the bin"
@@ -45,6 +42,7 @@ class PutRubbishInBin(Task):
         yaws = rng.uniform(-np.pi / 4, np.pi / 4, size=2)
         lump = (0.010, 0.012, 0.007)
         self.rubbish = w.add_compound(
+            "rubbish",
             [
                 Part("box", RUBBISH_HALF, (0, 0, 0), RUBBISH_COLOUR),
                 Part("box", lump, (0.004, -0.003, RUBBISH_HALF[2] + lump[2] - 0.002), LUMP_COLOUR),
@@ -53,13 +51,14 @@ class PutRubbishInBin(Task):
         )
         colours = [TOMATO_COLOURS[i] for i in rng.choice(3, size=2, replace=False)]
         self.tomatoes = [
-            w.add_cylinder(TOMATO_RADIUS, TOMATO_HEIGHT, [*xy, TOMATO_HEIGHT / 2], 0.06, rgba)
-            for xy, rgba in zip(tomato_xys, colours)
+            w.add_cylinder(f"tomato_{i}", TOMATO_RADIUS, TOMATO_HEIGHT, [*xy, TOMATO_HEIGHT / 2], 0.06, rgba)
+            for i, (xy, rgba) in enumerate(zip(tomato_xys, colours), start=1)
         ]
         wall_x = (BIN_WALL / 2, BIN_HALF, BIN_HEIGHT / 2)
         wall_y = (BIN_INNER, BIN_WALL / 2, BIN_HEIGHT / 2)
         mid, side = BIN_HEIGHT / 2, BIN_HALF - BIN_WALL / 2
         self.bin = w.add_compound(
+            "bin",
             [
                 Part("box", (BIN_INNER, BIN_INNER, BIN_WALL / 2), (0, 0, BIN_WALL / 2), BIN_COLOUR),
                 Part("box", wall_x, (side, 0, mid), BIN_COLOUR),
@@ -94,9 +93,7 @@ class PutRubbishInBin(Task):
 
     def _rubbish_yaw(self) -> float:
         """Yaw of the rubbish's most horizontal edge: well defined even when it lies on its side."""
-        b = self.world.bullet
-        orn = b.getBasePositionAndOrientation(self.rubbish)[1]
-        axes = np.asarray(b.getMatrixFromQuaternion(orn)).reshape(3, 3)  # columns: its axes
+        axes = self.world.rotation(self.rubbish)  # columns: its axes
         edge = axes[:, np.argmin(np.abs(axes[2]))]
         return float(np.arctan2(edge[1], edge[0]))
 
@@ -128,7 +125,7 @@ class PutRubbishInBin(Task):
         return [near, grasped, observing, at_bin, self.success()]
 
     def first_subgoal(self) -> np.ndarray:
-        return self._rubbish() + [0, 0, HOVER]
+        return self._rubbish() + [0, 0, GRASP_HOVER]
 
     def oracle(self) -> Command:
         robot = self.robot
@@ -138,7 +135,8 @@ class PutRubbishInBin(Task):
         if self._over_bin(rubbish):
             # In the bin or falling into it: keep the gripper open and back off upward.
             return self.move_to([ee[0], ee[1], CARRY_Z], 1.0)
-        return self._pick(ee, rubbish)
+        dyaw = grasp_yaw(robot.ee_yaw(), self._rubbish_yaw())
+        return self.grasp_from_above(rubbish, 2 * min(RUBBISH_HALF[:2]), dyaw)
 
     def _carry(self, ee: np.ndarray, rubbish: np.ndarray) -> Command:
         """Holding the rubbish: straight up to observe, across above the bin, stop, let go."""
@@ -146,25 +144,10 @@ class PutRubbishInBin(Task):
         goal = np.array([*(bin_centre[:2] + ee[:2] - rubbish[:2]), CARRY_Z])
         over_drop = self._over_bin(rubbish, margin=BIN_INNER - DROP_XY)
         if (over_drop and self.settled()) or self._rubbish_in_bin():
-            return Command(np.zeros(3), 0.0, 1.0)
+            return Command.stay(1.0)
         if ee[2] < OBSERVE_Z and self.gripper_busy():  # the fingers still closing on it
-            return Command(np.zeros(3), 0.0, -1.0)
+            return Command.stay(-1.0)
         if ee[2] < OBSERVE_Z or not (over_drop or self.settled(goal - ee)):
             # Up to the observe height and stop there before heading for the bin.
             return self.move_to([ee[0], ee[1], CARRY_Z], -1.0)
         return self.move_to(goal, -1.0)
-
-    def _pick(self, ee: np.ndarray, rubbish: np.ndarray) -> Command:
-        """Not holding it: centre above the rubbish, descend, close (as in pick_and_lift)."""
-        robot = self.robot
-        dyaw = grasp_yaw(robot.ee_yaw(), self._rubbish_yaw())
-        if robot.gripper_opening() < 2 * min(RUBBISH_HALF[:2]) - 0.004:
-            # Closed but not holding: open and back off upward.
-            return self.move_to([ee[0], ee[1], rubbish[2] + HOVER], 1.0)
-        xy_error = np.linalg.norm(ee[:2] - rubbish[:2])
-        if xy_error > 0.01 or abs(dyaw) > 0.08 or not self.settled(DOWN):
-            height = rubbish[2] + (HOVER if xy_error > 0.02 else np.clip(ee[2] - rubbish[2], 0.02, HOVER))
-            return self.move_to([rubbish[0], rubbish[1], height], 1.0, dyaw)
-        if ee[2] - rubbish[2] > 0.005 or not self.settled():
-            return self.move_to(rubbish, 1.0, dyaw)
-        return Command(np.zeros(3), 0.0, -1.0)

@@ -1,43 +1,27 @@
-"""The registry of tasks by name."""
+"""The registry of tasks: a table of names and where each task's class lives.
+
+The table is plain data, so listing the tasks imports none of them (nor pybullet); a task's
+module is imported the first time its class is asked for. Task modules do not import this
+one. Adding a task is its module and one entry here (docs/architecture.md, Tasks).
+"""
 
 from __future__ import annotations
 
-from aia_engine.tasks.base import Task
+from importlib import import_module
+from typing import TYPE_CHECKING
 
-_TASKS: dict[str, type[Task]] = {}
+if TYPE_CHECKING:
+    from aia_engine.tasks.base import Task
 
-
-def register(cls: type[Task]) -> type[Task]:
-    _TASKS[cls.name] = cls
-    return cls
-
-
-# DESIGN §4's order.
-ORDER = (
-    "pick_and_lift",
-    "push_button",
-    "close_microwave",
-    "take_lid_off_saucepan",
-    "unplug_charger",
-    "put_rubbish_in_bin",
-)
-
-
-def task_names() -> list[str]:
-    _load_all()
-    return [name for name in ORDER if name in _TASKS] + sorted(set(_TASKS) - set(ORDER))
-
-
-def task_class(name: str) -> type[Task]:
-    _load_all()
-    try:
-        return _TASKS[name]
-    except KeyError:
-        raise UnknownTaskError(name) from None
-
-
-def make_task(name: str) -> Task:
-    return task_class(name)()
+# name -> "module:Class", in the order the paper lists the tasks.
+TASKS: dict[str, str] = {
+    "pick_and_lift": "aia_engine.tasks.pick_and_lift:PickAndLift",
+    "push_button": "aia_engine.tasks.push_button:PushButton",
+    "close_microwave": "aia_engine.tasks.close_microwave:CloseMicrowave",
+    "take_lid_off_saucepan": "aia_engine.tasks.take_lid_off_saucepan:TakeLidOffSaucepan",
+    "unplug_charger": "aia_engine.tasks.unplug_charger:UnplugCharger",
+    "put_rubbish_in_bin": "aia_engine.tasks.put_rubbish_in_bin:PutRubbishInBin",
+}
 
 
 class UnknownTaskError(KeyError):
@@ -49,13 +33,21 @@ class UnknownTaskError(KeyError):
         return f"unknown task {self.name!r}; valid tasks: {', '.join(task_names())}"
 
 
-def _load_all() -> None:
-    # Importing the modules registers their tasks.
-    from aia_engine.tasks import (  # noqa: F401
-        close_microwave,
-        pick_and_lift,
-        push_button,
-        put_rubbish_in_bin,
-        take_lid_off_saucepan,
-        unplug_charger,
-    )
+def task_names() -> list[str]:
+    return list(TASKS)
+
+
+def task_class(name: str) -> type[Task]:
+    try:
+        where = TASKS[name]
+    except KeyError:
+        raise UnknownTaskError(name) from None
+    module, _, attribute = where.partition(":")
+    cls = getattr(import_module(module), attribute)
+    if cls.name != name:
+        raise RuntimeError(f"the registry names {where} {name!r}, but the class is named {cls.name!r}")
+    return cls
+
+
+def make_task(name: str) -> Task:
+    return task_class(name)()

@@ -7,9 +7,8 @@ import numpy as np
 
 from aia_engine.sim.world import Part, World
 from aia_engine.tasks.base import (
-    CORRECT_TRAJECTORY, DOWN, Command, Task, grasp_yaw, wrist_safe_yaw,
+    CORRECT_TRAJECTORY, GRASP_HOVER, Command, Task, grasp_yaw, wrist_safe_yaw,
 )
-from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
 
 PAN_RADIUS = 0.08  # outer radius of the wall ring
@@ -30,7 +29,6 @@ KNOB_COLOUR = (0.85, 0.15, 0.1, 1.0)
 
 REST_Z = PAN_HEIGHT + LID_THICKNESS / 2  # lid centre when it sits on the rim
 GRASP_ABOVE_KNOB = 0.004  # grasp a little above the knob's centre: fingertips clear the lid
-HOVER = 0.10  # pre-grasp height above the grasp point
 LIFT_Z = REST_Z + 0.12  # success: the grasped lid's centre above this height
 
 
@@ -49,10 +47,9 @@ def _add_pan(world: World, xy: np.ndarray, yaw: float) -> int:
         parts.append(Part("box", wall_half, at, PAN_COLOUR, yaw=angle))
     handle_at = (PAN_RADIUS + HANDLE_HALF[0] - 0.005, 0, PAN_HEIGHT - 0.012)
     parts.append(Part("box", HANDLE_HALF, handle_at, HANDLE_COLOUR))
-    return world.add_compound(parts, [*xy, 0.0], yaw, mass=0.0)
+    return world.add_compound("pan", parts, [*xy, 0.0], yaw, mass=0.0)
 
 
-@register
 class TakeLidOffSaucepan(Task):
     name = "take_lid_off_saucepan"
     description = "grasp the saucepan lid by its knob and lift it off the pan"
@@ -67,17 +64,14 @@ class TakeLidOffSaucepan(Task):
             Part("cylinder", (LID_RADIUS, LID_THICKNESS), (0, 0, 0), LID_COLOUR),
             Part("box", KNOB_HALF, (0, 0, KNOB_CENTRE_Z), KNOB_COLOUR),
         ]
-        self.lid = w.add_compound(lid_parts, [*xy, REST_Z], yaw, mass=0.15)
+        self.lid = w.add_compound("lid", lid_parts, [*xy, REST_Z], yaw, mass=0.15)
 
     def target_bodies(self) -> list[int]:
         return [self.lid]
 
     def _grasp_point(self) -> np.ndarray:
         """The knob's grasp point in the world, following the lid if it tilted or fell."""
-        b = self.world.bullet
-        pos, orn = b.getBasePositionAndOrientation(self.lid)
-        rot = np.asarray(b.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        return np.asarray(pos) + rot @ [0.0, 0.0, KNOB_CENTRE_Z + GRASP_ABOVE_KNOB]
+        return self.world.point_on(self.lid, [0.0, 0.0, KNOB_CENTRE_Z + GRASP_ABOVE_KNOB])
 
     def success(self) -> bool:
         return self.world.position(self.lid)[2] >= LIFT_Z and self.robot.is_grasping(self.lid)
@@ -88,7 +82,7 @@ class TakeLidOffSaucepan(Task):
         return [near, self.robot.is_grasping(self.lid)]
 
     def first_subgoal(self) -> np.ndarray:
-        return self._grasp_point() + [0, 0, HOVER]
+        return self._grasp_point() + [0, 0, GRASP_HOVER]
 
     def oracle(self) -> Command:
         robot = self.robot
@@ -97,17 +91,7 @@ class TakeLidOffSaucepan(Task):
         dyaw = wrist_safe_yaw(dyaw, robot.joint_angles()[6], np.pi)
         if robot.is_grasping(self.lid):
             if self.gripper_busy():  # the fingers still closing on the knob
-                return Command(np.zeros(3), 0.0, -1.0)
+                return Command.stay(-1.0)
             lid_z = self.world.position(self.lid)[2]
             return self.move_to([ee[0], ee[1], ee[2] + LIFT_Z + 0.03 - lid_z], -1.0)
-        if robot.gripper_opening() < 2 * KNOB_HALF[1] - 0.004:
-            # Closed but not holding: open and back off upward.
-            return self.move_to([ee[0], ee[1], knob[2] + HOVER], 1.0)
-        xy_error = np.linalg.norm(ee[:2] - knob[:2])
-        if xy_error > 0.01 or abs(dyaw) > 0.08 or not self.settled(DOWN):
-            # Align above the knob and stop there first; only then descend.
-            height = knob[2] + (HOVER if xy_error > 0.02 else np.clip(ee[2] - knob[2], 0.02, HOVER))
-            return self.move_to([knob[0], knob[1], height], 1.0, dyaw)
-        if ee[2] - knob[2] > 0.005 or not self.settled():
-            return self.move_to(knob, 1.0, dyaw)
-        return Command(np.zeros(3), 0.0, -1.0)
+        return self.grasp_from_above(knob, 2 * KNOB_HALF[1], dyaw)

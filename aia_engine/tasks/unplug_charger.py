@@ -12,11 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from aia_engine.sim.world import OBJECT_FRICTION, Part
+from aia_engine.sim.world import Part
 from aia_engine.tasks.base import (
-    CORRECT_TRAJECTORY, DOWN, Command, Task, grasp_yaw, wrist_safe_yaw,
+    CORRECT_TRAJECTORY, GRASP_HOVER, Command, Task, grasp_yaw, wrist_safe_yaw,
 )
-from aia_engine.tasks.registry import register
 from aia_engine.tasks.scatter import scatter
 
 WALL_HALF = (0.01, 0.15, 0.06)  # thickness, width, height (halves)
@@ -35,18 +34,16 @@ MAX_WALL_TURN = np.radians(30)  # the wall's normal turns this far either side o
 HOLD_FORCE = 20.0  # N, the socket constraint's limit
 RELEASE_DISTANCE = 0.01  # pulled this far out, the plug comes free
 UNPLUGGED = 0.05  # success: plug this far from its socket pose
-HOVER = 0.10  # pre-grasp height above the grasp point
 ALIGNED = np.radians(10)  # "align gripper": hand yaw within this of the plug's
 
 
-@register
 class UnplugCharger(Task):
     name = "unplug_charger"
     description = "grasp the charger plugged into the wall and pull it out of the socket"
     stage_names = (CORRECT_TRAJECTORY, "align gripper", "approach & enclose", "grasp", "unplug")
 
     def build(self, rng: np.random.Generator) -> None:
-        w, b = self.world, self.world.bullet
+        w = self.world
         (xy,) = scatter(rng, 1, min_distance=0.0, centre=(0.55, 0.0))
         yaw = np.pi + rng.uniform(-MAX_WALL_TURN, MAX_WALL_TURN)
         self.normal = np.array([np.cos(yaw), np.sin(yaw), 0.0])  # out of the wall's face
@@ -57,32 +54,21 @@ class UnplugCharger(Task):
             Part("box", WALL_HALF, (wall_x, 0, WALL_HALF[2]), WALL_COLOUR),
             Part("box", PLATE_HALF, (plate_x, 0, SOCKET_Z), PLATE_COLOUR),
         ]
-        self.wall = w.add_compound(wall_parts, [*xy, 0.0], yaw, mass=0.0)
-        orn = b.getQuaternionFromEuler((0, 0, yaw))
-        self.charger = self._add_charger(self.socket, orn)
-        self.plug = b.createConstraint(
-            self.charger, -1, -1, -1, b.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
-            self.socket.tolist(), childFrameOrientation=orn,
-        )
-        b.changeConstraint(self.plug, maxForce=HOLD_FORCE)
-
-    def _add_charger(self, position: np.ndarray, orn) -> int:
-        """A box with two prongs behind it. The prongs are visual only: they sit inside the
-        wall, whose box has no socket holes to collide with."""
-        b = self.world.bullet
+        self.wall = w.add_compound("wall", wall_parts, [*xy, 0.0], yaw, mass=0.0)
+        # A box with two prongs behind it. The prongs are visual only: they sit inside the
+        # wall, whose box has no socket holes to collide with.
         prong_x = -CHARGER_HALF[0] - PRONG_HALF[0]
-        col, vis = self.world.shapes([
+        charger_parts = [
             Part("box", CHARGER_HALF, (0, 0, 0), CHARGER_COLOUR),
             Part("box", PRONG_HALF, (prong_x, 0.006, 0), PRONG_COLOUR, collide=False),
             Part("box", PRONG_HALF, (prong_x, -0.006, 0), PRONG_COLOUR, collide=False),
-        ])
-        charger = b.createMultiBody(0.05, col, vis, position.tolist(), orn)
-        self.world.set_friction(charger, OBJECT_FRICTION)
-        return charger
+        ]
+        self.charger = w.add_compound("charger", charger_parts, self.socket, yaw, mass=0.05)
+        self.plug = w.pin(self.charger, self.socket, yaw, max_force=HOLD_FORCE)
 
     def after_step(self) -> None:
         if self.plug is not None and self._pulled_out() > RELEASE_DISTANCE:
-            self.world.bullet.removeConstraint(self.plug)
+            self.world.unpin(self.plug)
             self.plug = None
 
     def target_bodies(self) -> list[int]:
@@ -92,10 +78,7 @@ class UnplugCharger(Task):
         return float(np.linalg.norm(self.world.position(self.charger) - self.socket))
 
     def _grasp_point(self) -> np.ndarray:
-        b = self.world.bullet
-        pos, orn = b.getBasePositionAndOrientation(self.charger)
-        rot = np.asarray(b.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        return np.asarray(pos) + rot @ [GRASP_OFFSET, 0.0, 0.0]
+        return self.world.point_on(self.charger, [GRASP_OFFSET, 0.0, 0.0])
 
     def _turn_to_plug(self) -> float:
         """The hand turn that puts the fingers either side of the plug (along the wall)."""
@@ -119,7 +102,7 @@ class UnplugCharger(Task):
         return [aligned and above, enclosed, robot.is_grasping(self.charger), self.success()]
 
     def first_subgoal(self) -> np.ndarray:
-        return self._grasp_point() + [0, 0, HOVER]
+        return self._grasp_point() + [0, 0, GRASP_HOVER]
 
     def oracle(self) -> Command:
         robot = self.robot
@@ -129,18 +112,7 @@ class UnplugCharger(Task):
             # closed on the plug.
             goal = self.socket + self.normal * (UNPLUGGED + 0.03)
             if self.gripper_busy():
-                return Command(np.zeros(3), 0.0, -1.0)
+                return Command.stay(-1.0)
             return self.move_to(ee + goal - self.world.position(self.charger), -1.0)
-        if robot.gripper_opening() < 2 * CHARGER_HALF[1] - 0.004:
-            # Closed but not holding: open and back off upward.
-            return self.move_to([ee[0], ee[1], grasp[2] + HOVER], 1.0)
-        dyaw = self._turn_to_plug()
-        xy_error = np.linalg.norm(ee[:2] - grasp[:2])
-        if xy_error > 0.01 or abs(dyaw) > 0.05 or not self.settled(DOWN):
-            # Turn, centre above the plug and stop first; the hand clears the wall only when
-            # aligned.
-            height = grasp[2] + (HOVER if xy_error > 0.02 else np.clip(ee[2] - grasp[2], 0.02, HOVER))
-            return self.move_to([grasp[0], grasp[1], height], 1.0, dyaw)
-        if ee[2] - grasp[2] > 0.005 or not self.settled():
-            return self.move_to(grasp, 1.0, dyaw)
-        return Command(np.zeros(3), 0.0, -1.0)
+        # A tighter yaw tolerance than the others': the hand clears the wall only when aligned.
+        return self.grasp_from_above(grasp, 2 * CHARGER_HALF[1], self._turn_to_plug(), yaw_tolerance=0.05)
