@@ -1,4 +1,4 @@
-"""Sessions on disk (DESIGN §7): one directory per teaching session.
+"""Sessions on disk (docs/architecture.md, On disk): one directory per teaching session.
 
     SESSION/
       session.json     immutable description: task, method, teacher, seed, rounds, versions

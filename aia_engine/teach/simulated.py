@@ -1,4 +1,4 @@
-"""A scripted, human-like teacher built on the task's oracle (DESIGN §6).
+"""A scripted, human-like teacher built on the task's oracle (docs/architecture.md, Teaching).
 
 A person does not correct the instant a robot goes wrong. This teacher:
 

@@ -8,7 +8,7 @@ means each of its values. The cells are the union over grids of the cartesian pr
 report lays the sweep out (``columns = "final"`` or ``"rounds"``, ``stages = true``).
 
 Settings are the session settings of `aia run`, spelled with underscores; a cell's session
-gets the protocol (DESIGN and the issue: 20 demonstrations, 3 rounds of 10 teaching episodes,
+gets the protocol (docs/sweeps.md: 20 demonstrations, 3 rounds of 10 teaching episodes,
 typical teacher, 50 evaluation episodes) except where the sweep says otherwise, and command-line
 overrides win over the file. A method that never teaches (BC) ignores the teaching settings,
 so they are left out of its cell.
