@@ -86,7 +86,8 @@ class World:
         b.setPhysicsEngineParameter(numSolverIterations=50, deterministicOverlappingPairs=1)
         self.bodies: dict[str, int] = {}
         self.table = self.add_box(
-            "table", (0.75, 0.75, 0.025), (0.35, 0.0, TABLE_TOP_Z - 0.025), mass=0.0, rgba=TABLE_COLOUR
+            "table", (0.75, 0.75, 0.025), (0.35, 0.0, TABLE_TOP_Z - 0.025), mass=0.0,
+            rgba=TABLE_COLOUR,
         )
 
     def step(self) -> None:
@@ -104,7 +105,9 @@ class World:
     def register_body(self, name: str, body: int) -> int:
         """Name ``body`` so that tests and tools can find it; every name once per scene."""
         if name in self.bodies:
-            raise ValueError(f"a body named {name!r} is already in this scene; give each body its own name")
+            raise ValueError(
+                f"a body named {name!r} is already in this scene; give each body its own name"
+            )
         self.bodies[name] = body
         return body
 
@@ -113,7 +116,8 @@ class World:
         try:
             return self.bodies[name]
         except KeyError:
-            raise KeyError(f"no body named {name!r}; this scene has {', '.join(self.bodies)}") from None
+            known = ", ".join(self.bodies)
+            raise KeyError(f"no body named {name!r}; this scene has {known}") from None
 
     def shape(self, kind: Literal["box", "cylinder"], size: Sequence[float], rgba: Sequence[float]):
         """The collision and visual shape of one box (half extents) or cylinder (radius,
@@ -226,7 +230,8 @@ class World:
             )
         self.set_friction(body, friction)
         if link is not None:
-            b.changeDynamics(body, 0, jointLowerLimit=link.limits[0], jointUpperLimit=link.limits[1])
+            lower, upper = link.limits
+            b.changeDynamics(body, 0, jointLowerLimit=lower, jointUpperLimit=upper)
         return self.register_body(name, body)
 
     def set_friction(self, body: int, friction: float) -> None:

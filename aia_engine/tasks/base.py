@@ -9,6 +9,8 @@ Oracles move as RLBench's scripted demonstrations do: point to point between way
 bounded speed and acceleration, settling at each waypoint before the next. ``Task.move_to`` is
 the one motion primitive every task uses; the waypoints and the order of phases stay in each
 task, each phase chosen from the state alone (a settle is "close to the waypoint and slow").
+``Task.grasp_from_above`` is the one approach, descent and closing that every task which
+picks an object up shares.
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ DOWN = np.array([0.0, 0.0, -1.0])
 
 # The top-down grasp every picking task shares (``Task.grasp_from_above``).
 GRASP_HOVER = 0.10  # m: the pre-grasp point above the grasp point
-GRASP_CENTRED = 0.01  # m: centred this well above it, the hand may descend
+GRASP_CENTRED = 0.01  # m: centred this well above it ...
+GRASP_TURNED = 0.08  # rad: ... and turned this close to the grasp yaw, the hand may descend
 GRASP_HOVER_XY = 0.02  # m: centred worse than this, the hand goes back up to the hover height
 GRASP_LOWEST = 0.02  # m: the lowest the hand centres from, above the grasp point
 GRASP_REACHED = 0.005  # m: the hand this close above the grasp point closes the fingers
@@ -177,7 +180,7 @@ class Task(ABC):
         return Command(dpos, float(turn[0]), gripper)
 
     def grasp_from_above(
-        self, point, width: float, dyaw: float, yaw_tolerance: float = 0.08
+        self, point, width: float, dyaw: float, yaw_tolerance: float = GRASP_TURNED
     ) -> Command:
         """The oracle's top-down grasp of an object ``width`` across the fingers at ``point``
         (while not holding it): fingers open, turn by ``dyaw`` and centre above it and stop;

@@ -41,7 +41,9 @@ class PushButton(Task):
             axis=(0, 0, 1),
             limits=(-MAX_TRAVEL, 0.0),
         )
-        self.button = w.add_body("button", housing, [*xy, BASE_HALF[2]], yaw, friction=1.0, link=cap)
+        self.button = w.add_body(
+            "button", housing, [*xy, BASE_HALF[2]], yaw, friction=1.0, link=cap
+        )
         # The spring: a motor toward the released pose with a small force limit.
         w.spring(self.button, rest=0.0, force=SPRING_FORCE)
         self.cap_xy = np.asarray(xy, dtype=float)

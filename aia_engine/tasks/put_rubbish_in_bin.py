@@ -51,7 +51,9 @@ class PutRubbishInBin(Task):
         )
         colours = [TOMATO_COLOURS[i] for i in rng.choice(3, size=2, replace=False)]
         self.tomatoes = [
-            w.add_cylinder(f"tomato_{i}", TOMATO_RADIUS, TOMATO_HEIGHT, [*xy, TOMATO_HEIGHT / 2], 0.06, rgba)
+            w.add_cylinder(
+                f"tomato_{i}", TOMATO_RADIUS, TOMATO_HEIGHT, [*xy, TOMATO_HEIGHT / 2], 0.06, rgba
+            )
             for i, (xy, rgba) in enumerate(zip(tomato_xys, colours), start=1)
         ]
         wall_x = (BIN_WALL / 2, BIN_HALF, BIN_HEIGHT / 2)

@@ -45,7 +45,9 @@ def task_class(name: str) -> type[Task]:
     module, _, attribute = where.partition(":")
     cls = getattr(import_module(module), attribute)
     if cls.name != name:
-        raise RuntimeError(f"the registry names {where} {name!r}, but the class is named {cls.name!r}")
+        raise RuntimeError(
+            f"the registry names {where} {name!r}, but the class is named {cls.name!r}"
+        )
     return cls
 
 

@@ -35,6 +35,7 @@ HOLD_FORCE = 20.0  # N, the socket constraint's limit
 RELEASE_DISTANCE = 0.01  # pulled this far out, the plug comes free
 UNPLUGGED = 0.05  # success: plug this far from its socket pose
 ALIGNED = np.radians(10)  # "align gripper": hand yaw within this of the plug's
+DESCEND_ALIGNED = 0.05  # rad: the hand descends only this well turned, to clear the wall
 
 
 class UnplugCharger(Task):
@@ -114,5 +115,5 @@ class UnplugCharger(Task):
             if self.gripper_busy():
                 return Command.stay(-1.0)
             return self.move_to(ee + goal - self.world.position(self.charger), -1.0)
-        # A tighter yaw tolerance than the others': the hand clears the wall only when aligned.
-        return self.grasp_from_above(grasp, 2 * CHARGER_HALF[1], self._turn_to_plug(), yaw_tolerance=0.05)
+        dyaw = self._turn_to_plug()
+        return self.grasp_from_above(grasp, 2 * CHARGER_HALF[1], dyaw, DESCEND_ALIGNED)
