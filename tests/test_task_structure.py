@@ -205,10 +205,10 @@ def test_grasp_from_above_closes_at_the_point_and_retries_a_missed_grasp():
 
 def test_grasp_approach_is_written_once():
     """The four picking tasks call the base's approach; none carries its own copy."""
-    pickers = {"pick_and_lift", "take_lid_off_saucepan", "unplug_charger", "put_rubbish_in_bin"}
-    for name in task_names():
+    for name in ("pick_and_lift", "take_lid_off_saucepan", "unplug_charger", "put_rubbish_in_bin"):
         source = Path(sys.modules[task_class(name).__module__].__file__).read_text()
-        assert ("self.grasp_from_above(" in source) == (name in pickers), name
+        assert source.count("self.grasp_from_above(") == 1, name
+        assert "gripper_opening() <" not in source, f"{name} checks for a missed grasp itself"
 
 
 def test_no_task_calls_pybullet_itself():
