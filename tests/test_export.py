@@ -18,7 +18,6 @@ from aia_engine.data.episode_table import EPISODE_COLUMNS
 from aia_engine.data.export import (
     FORMATS,
     ExportError,
-    csv_columns,
     export_command,
     export_session,
     summarise_session,
@@ -26,6 +25,7 @@ from aia_engine.data.export import (
 from aia_engine.data.journal import read_journal
 from aia_engine.data.labels import Feedback
 from aia_engine.errors import AiaError
+from aia_engine.render.session import csv_columns
 
 TINY = [
     "--task",
@@ -450,16 +450,16 @@ def test_loss_history_reads_the_header_alone_and_skips_what_it_cannot_read(tmp_p
 
 
 def test_loss_chart_axes():
-    from aia_engine.data.loss_chart import _linear_ticks, _log_ticks, _runs, svg_loss
+    from aia_engine.render.charts import runs, svg_loss
+    from aia_engine.render.svg import linear_ticks, log_ticks
 
-    assert _linear_ticks(1.85) == [0.0, 0.5, 1.0, 1.5, 2.0]
-    assert _linear_ticks(0.03) == [0.0, 0.01, 0.02, 0.03, 0.04]
-    assert _log_ticks([0.04, 1.3]) == [0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0]
-    assert _log_ticks([0.1, 1.0]) == [0.1, 0.2, 0.5, 1.0]
-    assert _log_ticks([3e-4, 0.2]) == [0.0002, 0.001, 0.01, 0.1, 0.2]  # wide: powers of ten
-    assert _runs([1.0, None, 0.5, 0.4]) == [[(0, 1.0)], [(2, 0.5), (3, 0.4)]]
-    svg = svg_loss([{"round": 0, "train_loss": [1.0, 0.05]}, {"round": 1, "train_loss": [0.04]}],
-                   ("#000",))
+    assert linear_ticks(1.85) == [0.0, 0.5, 1.0, 1.5, 2.0]
+    assert linear_ticks(0.03) == [0.0, 0.01, 0.02, 0.03, 0.04]
+    assert log_ticks([0.04, 1.3]) == [0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0]
+    assert log_ticks([0.1, 1.0]) == [0.1, 0.2, 0.5, 1.0]
+    assert log_ticks([3e-4, 0.2]) == [0.0002, 0.001, 0.01, 0.1, 0.2]  # wide: powers of ten
+    assert runs([1.0, None, 0.5, 0.4]) == [[(0, 1.0)], [(2, 0.5), (3, 0.4)]]
+    svg = svg_loss([{"round": 0, "train_loss": [1.0, 0.05]}, {"round": 1, "train_loss": [0.04]}])
     ElementTree.fromstring(svg)
     assert "log loss axis" in svg and svg.count("<polyline") == 1 and svg.count("<circle") == 1
 

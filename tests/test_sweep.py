@@ -16,7 +16,8 @@ import pytest
 from aia_engine.bench.sweep.config import Overrides, load_sweep, parse_sweep, preset_names
 from aia_engine.bench.sweep.estimate import job_seconds, known_seconds, wall_seconds
 from aia_engine.bench.sweep.executors import LocalExecutor
-from aia_engine.bench.sweep.report import aggregate, cell_labels, collect_pages, md, write_report
+from aia_engine.bench.sweep.report import aggregate, cell_labels, collect_pages, write_report
+from aia_engine.render.markdown import escape as md
 from aia_engine.bench.sweep.run import run_sweep
 from aia_engine.bench.sweep.scaling import parse_runs
 from aia_engine.bench.sweep.store import SweepStore, merged_cells
@@ -383,9 +384,9 @@ def test_report_means_intervals_and_verdicts_are_exact(tmp_path):
     assert verdicts["close_microwave"]["mean_difference"] == pytest.approx(-0.1)
     write_report([page], tmp_path / "out", PAPER)
     text = (tmp_path / "out" / "demo.md").read_text()
-    assert ("push\\_button: AIA 70%, CEIL 40%: +30 (95% interval +30 to +30) over 3 seeds; "
+    assert ("push_button: AIA 70%, CEIL 40%: +30 (95% interval +30 to +30) over 3 seeds; "
             "AIA is better than CEIL here.") in text
-    assert "close\\_microwave: AIA 60%, CEIL 70%: -10" in text and "AIA does not beat CEIL here" in text
+    assert "close_microwave: AIA 60%, CEIL 70%: -10" in text and "AIA does not beat CEIL here" in text
     if PAPER:
         # The paper beside ours: Table I's CEIL after 2 rounds, BC-20, Fig. 7's AIA, Table II.
         assert ceil["paper"] == 77 and rows[("push_button", "bc-20", 0)]["paper"] == 25 and aia["paper"] == 88
@@ -399,9 +400,9 @@ def test_report_means_intervals_and_verdicts_are_exact(tmp_path):
     assert teaching["f_cor"] == pytest.approx((2 / 4 + 2 / 5 + 2 / 6) / 3)
     assert teaching["alpha"] == pytest.approx(0.5) and teaching["teaching_success"] == pytest.approx(0.7)
     assert rows[("push_button", "bc-20", 0)]["teaching"] is None
-    assert "| push\\_button | aia | 100 → 120 | 1.0 | 20 | 10 | 0.41 | 0.50 | 70% |" in text
+    assert "| push_button | aia | 100 → 120 | 1.0 | 20 | 10 | 0.41 | 0.50 | 70% |" in text
     assert "## Cumulative stage success (Table II form)" in text
-    assert "push\\_button/eva/s0" in text.split("## Cells not finished")[1]
+    assert "push_button/eva/s0" in text.split("## Cells not finished")[1]
 
 
 def test_report_escapes_text_and_its_svgs_are_well_formed(tmp_path):
@@ -420,7 +421,8 @@ def test_report_escapes_text_and_its_svgs_are_well_formed(tmp_path):
     assert len(rects) == 1 + 2 * 3 + 10  # background, tasks x columns, colour bar
     curves = ET.parse(tmp_path / "out" / "x-y-z-rounds.svg").getroot()
     assert len(list(curves.iter(f"{SVG}polyline"))) == 2 * 2  # CEIL and AIA on two tasks; BC is a level
-    assert md("a|b_c") == "a\\|b\\_c"
+    # An underscore is escaped only where it could start or end emphasis.
+    assert md("a|b_c _d_") == "a\\|b_c \\_d\\_"
 
 
 def test_labels_name_what_varies_within_a_method():

@@ -17,6 +17,8 @@ from pathlib import Path
 from aia_engine.bench.sweep.paper import paper_success
 from aia_engine.data.atomic import write_bytes_atomic
 from aia_engine.data.export import summarise_session
+from aia_engine.render.markdown import table as markdown_table
+from aia_engine.render.numbers import interval, percent
 from aia_engine.stats import clipped_interval
 
 
@@ -59,14 +61,14 @@ def write_comparison(result: dict, markdown: Path, note: str = "") -> None:
     lines = ["# First comparison: BC-20, CEIL and AIA", ""]
     if note:
         lines += [note, ""]
-    lines += ["| task | method | round | seeds | success (mean, 95% interval) | per seed | paper |",
-              "|---|---|---|---|---|---|---|"]
+    header = ["task", "method", "round", "seeds", "success (mean, 95% interval)", "per seed", "paper"]
+    rows = []
     for r in result["rows"]:
-        lo, hi = r["interval95"]
-        per_seed = ", ".join(f"{v:.0%}" for v in r["success_rates"])
+        per_seed = ", ".join(percent(v) for v in r["success_rates"])
         paper = f"{r['paper']}%" if r["paper"] is not None else "–"
         label = f"{r['method'].upper()} (round 0)" if r["method"].startswith("bc-") else r["method"]
-        lines.append(f"| {r['task']} | {label} | {r['round']} | {r['seeds']} | {r['mean']:.0%} ({lo:.0%}–{hi:.0%}) "
-                     f"| {per_seed} | {paper} |")
+        success = f"{percent(r['mean'])} ({interval(r['interval95'])})"
+        rows.append([r["task"], label, str(r["round"]), str(r["seeds"]), success, per_seed, paper])
+    lines.append(markdown_table(header, rows, numeric_from=len(header)))
     write_bytes_atomic(markdown, ("\n".join(lines) + "\n").encode())
     write_bytes_atomic(markdown.with_suffix(".json"), (json.dumps(result, indent=2) + "\n").encode())

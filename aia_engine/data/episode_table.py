@@ -1,4 +1,5 @@
-"""The per-episode table of a session's exports: one row per demonstration and teaching episode.
+"""The per-episode table of a session's exports: one row per demonstration and teaching episode
+(drawn by aia_engine.render.session).
 
 Rows come from the journal (take-overs, correction steps, marks, success, length) and, for the
 steps the teacher held control without commanding (idle), from the episode file's labels. A
@@ -25,9 +26,6 @@ Columns (CSV, in order):
 """
 
 from __future__ import annotations
-
-import csv
-import io
 
 import numpy as np
 
@@ -57,7 +55,7 @@ def episode_rows(session: Session, state: SessionState) -> list[dict]:
     """The table's rows, demonstrations first, then each round's episodes in order."""
     rows = [demonstration_row(i, event) for i, event in sorted(state.demos.items())]
     for (round_, index), event in sorted(state.episodes.items()):
-        rows.append(teaching_row(round_, index, event, _idle_steps(session, round_, index)))
+        rows.append(teaching_row(round_, index, event, _idle_or_none(session, round_, index)))
     return rows
 
 
@@ -101,71 +99,15 @@ def teaching_row(round_: int, index: int, event: dict, idle: int | None) -> dict
     }
 
 
-def _idle_steps(session: Session, round_: int, index: int) -> int | None:
-    try:
-        feedback = load_episode(session.episode_path(round_, index), frames=False).feedback
-    except EpisodeFileError:
-        return None
+def idle_steps(session: Session, round_: int, index: int) -> int:
+    """Steps the teacher held control without commanding: only the episode file knows them.
+    Raises EpisodeFileError when the file cannot be read."""
+    feedback = load_episode(session.episode_path(round_, index), frames=False).feedback
     return int(np.count_nonzero(feedback == Feedback.IDLE))
 
 
-def render_episodes_csv(rows: list[dict]) -> str:
-    """The table as CSV; an empty cell is a figure that could not be read."""
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(EPISODE_COLUMNS)
-    for row in rows:
-        writer.writerow(["" if row[c] is None else row[c] for c in EPISODE_COLUMNS])
-    return out.getvalue()
-
-
-TABLE_HEADER = [
-    "episode",
-    "control",
-    "teacher steps",
-    "take-overs",
-    "correction steps",
-    "marked good",
-    "marked bad",
-    "idle steps",
-    "success",
-    "length",
-]
-TABLE_NOTE = (
-    "Control: who acted (agent + teacher: the teacher took over at least once). Marked good and "
-    "marked bad count agent steps (N_pos, N_neg); correction steps are the teacher's commands "
-    "(N_cor); idle: the teacher held control without commanding."
-)
-
-
-def rounds_of(rows: list[dict]) -> list[tuple[str, list[list[str]]]]:
-    """The table split by round, as (title, text cells) pairs, for Markdown and HTML."""
-    titles: dict[int, str] = {}
-    cells: dict[int, list[list[str]]] = {}
-    for row in rows:
-        r = row["round"]
-        titles.setdefault(r, "Demonstrations (round 0)" if row["kind"] == "demonstration" else f"Round {r}")
-        cells.setdefault(r, []).append(_cells(row))
-    return [(titles[r], cells[r]) for r in sorted(cells)]
-
-
-def _cells(row: dict) -> list[str]:
-    def text(value) -> str:
-        if value is None:
-            return "–"
-        if isinstance(value, bool):
-            return "yes" if value else "no"
-        return str(value)
-
-    return [
-        text(row["episode"]),
-        row["control"],
-        text(row["teacher_steps"]),
-        text(row["takeovers"]),
-        text(row["correction_steps"]),
-        text(row["marked_good"]),
-        text(row["marked_bad"]),
-        text(row["idle_steps"]),
-        text(row["success"]),
-        text(row["length"]),
-    ]
+def _idle_or_none(session: Session, round_: int, index: int) -> int | None:
+    try:
+        return idle_steps(session, round_, index)
+    except EpisodeFileError:
+        return None

@@ -1,5 +1,6 @@
 """The report of a sweep: success per task and method over seeds, per round, per stage, beside
-the paper's figures; Markdown, the JSON behind it, and SVG figures that GitHub shows.
+the paper's figures; Markdown, the JSON behind it, and SVG figures that GitHub shows (drawn by
+aia_engine.render.sweep and aia_engine.render.charts).
 
 The unit of replication is the seed: each seed is a whole teaching run (its own
 demonstrations, teaching episodes and evaluation scenes) and gives one success rate per round,
@@ -16,11 +17,12 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
-from aia_engine.bench.sweep.config import SETTINGS
+from aia_engine.bench.sweep.config import SETTINGS, SweepConfigError, load_sweep
 from aia_engine.bench.sweep.paper import paper_stages, paper_success
 from aia_engine.bench.sweep.store import SweepStore
-from aia_engine.bench.sweep.svg import curves_svg, heatmap_svg
 from aia_engine.data.atomic import write_bytes_atomic
+from aia_engine.render.charts import curves_svg, heatmap_svg
+from aia_engine.render.sweep import curve_data, heatmap_data, markdown
 from aia_engine.stats import clipped_interval, mean_interval
 
 STATISTIC = (
@@ -270,248 +272,11 @@ def file_stem(name: str) -> str:
     return f"sweep-{stem}" if stem.lower() == "readme" else stem
 
 
-def heatmap_data(data: dict) -> tuple:
-    """(title, tasks, column names, {(task, column): (mean, paper)}) for ``heatmap_svg``."""
-    by = {(r["task"], r["label"], r["round"]): r for r in data["rows"]}
-    names = [column_name(label, round_, data["columns"]) for label, round_ in data["columns"]]
-    cells = {}
-    for task in data["tasks"]:
-        for (label, round_), name in zip(data["columns"], names):
-            row = by.get((task, label, round_))
-            if row:
-                cells[(task, name)] = (row["mean"], row["paper"])
-    title = f"{data['sweep']}: success (%), mean over seeds (the paper's in brackets)"
-    return title, data["tasks"], names, cells
-
-
-def curve_data(data: dict) -> tuple:
-    """(title, tasks, {task: {label: [(round, mean, lo, hi, paper)]}}) for ``curves_svg``."""
-    series: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
-    for r in data["rows"]:
-        series[r["task"]][r["label"]].append((r["round"], r["mean"], *r["interval95"], r["paper"]))
-    title = (
-        f"{data['sweep']}: success after each round, mean over seeds, 95% interval; hollow: paper"
-    )
-    return title, data["tasks"], data["labels"], {t: dict(v) for t, v in series.items()}
-
-
-def column_name(label: str, round_: int, columns: list) -> str:
-    rounds_of_label = [k for lab, k in columns if lab == label]
-    return f"{label} r{round_}" if len(rounds_of_label) > 1 else label
-
-
 def preset_size(source: str) -> int | None:
     """How many cells the whole preset has, so a run limited to some tasks or seeds says so."""
-    from aia_engine.bench.sweep.config import SweepConfigError, load_sweep
-
     if not source.startswith("preset "):
         return None
     try:
         return len(load_sweep(source.removeprefix("preset ")).cells)
     except SweepConfigError:
         return None
-
-
-def markdown(data: dict, stem: str, layout: dict) -> str:
-    seeds = data["seeds"]
-    s = data["settings"]
-    lines = [f"# {md(data['sweep'])}", ""]
-    if data["description"]:
-        lines += [md(data["description"]), ""]
-    c = data["cells"]
-    settings = "; ".join(
-        f"{k.replace('_', ' ')} {md(str(v))}" for k, v in s.items() if v is not None
-    )
-    lines += [
-        (
-            f"{c['finished']} of {c['total']} cells finished ({md(data['source'])}"
-            + (f", run for {c['total']} of its {c['preset_total']} cells"
-               if c.get("preset_total") and c["preset_total"] != c["total"] else "")
-            + f"); seeds {', '.join(map(str, seeds))}. Settings: {settings}."
-        ),
-        "",
-        (
-            f'Each figure: {STATISTIC}; one seed gives no interval. "paper" is the published '
-            "figure (RLBench in CoppeliaSim, human teachers), shown where the paper has one for the "
-            "same method, demonstrations and round; for AIA (Fig. 7) and the stage tables (Table II) "
-            "the paper does not say after how many rounds, so theirs sits beside our last round."
-        ),
-        "",
-    ]
-    lines += _success_table(data)
-    lines += ["", f"![success heatmap]({stem}-heatmap.svg)", ""]
-    if data["aia_vs_ceil"]:
-        lines += _comparison(data["aia_vs_ceil"])
-    lines += _rounds_table(data, stem)
-    lines += _teaching_table(data)
-    if layout.get("stages"):
-        lines += _stage_tables(data)
-    if c["missing"]:
-        lines += ["## Cells not finished", "", ", ".join(md(m) for m in c["missing"]), ""]
-    return "\n".join(lines) + "\n"
-
-
-def _success_table(data: dict) -> list[str]:
-    by = {(r["task"], r["label"], r["round"]): r for r in data["rows"]}
-    names = [column_name(label, k, data["columns"]) for label, k in data["columns"]]
-    lines = [
-        "## Success",
-        "",
-        "| task | " + " | ".join(md(n) for n in names) + " |",
-        "|---|" + "---|" * len(names),
-    ]
-    for task in data["tasks"]:
-        cells = [_figure(by.get((task, label, k))) for label, k in data["columns"]]
-        lines.append(f"| {md(task)} | " + " | ".join(cells) + " |")
-    return lines
-
-
-def _figure(row: dict | None) -> str:
-    if row is None:
-        return "–"
-    lo, hi = row["interval95"]
-    spread = f" ({_pct(lo)}–{_pct(hi)})" if len(row["seeds"]) > 1 else " (1 seed)"
-    paper = f" · paper {row['paper']:g}%" if row["paper"] is not None else ""
-    return f"{_pct(row['mean'])}{spread}{paper}"
-
-
-def _comparison(comparisons: list[dict]) -> list[str]:
-    lines = [
-        "## AIA against CEIL",
-        "",
-        "After the last round, AIA minus CEIL in percentage points, paired by seed:",
-        "",
-    ]
-    for c in comparisons:
-        diff, (lo, hi) = c["mean_difference"], c["interval95"]
-        n = len(c["seeds"])
-        spread = f" (95% interval {_points(lo)} to {_points(hi)})" if n > 1 else ""
-        if n > 1 and lo > 0:
-            verdict = "AIA is better than CEIL here"
-        elif n > 1 and hi < 0:
-            verdict = "AIA is worse than CEIL here"
-        elif diff > 0:
-            verdict = f"AIA is ahead, but not clearly at {n} seed{'s' if n > 1 else ''}"
-        else:
-            verdict = "AIA does not beat CEIL here"
-        lines.append(
-            f"- {md(c['task'])}: AIA {_pct(c['a_mean'])}, CEIL {_pct(c['b_mean'])}: "
-            f"{_points(diff)}{spread} over {n} seed{'s' if n > 1 else ''}; {verdict}."
-        )
-    return lines + [""]
-
-
-def _rounds_table(data: dict, stem: str) -> list[str]:
-    teaching = [r for r in data["rows"] if r["method"] != "bc"]
-    if not teaching:
-        return []
-    rounds = sorted({r["round"] for r in teaching})
-    lines = [
-        "## After each round",
-        "",
-        "Round 0 is BC on the demonstrations, the same for every method of a seed.",
-        "",
-        f"![success after each round]({stem}-rounds.svg)",
-        "",
-        "| task | method | " + " | ".join(f"round {k}" for k in rounds) + " |",
-        "|---|---|" + "---|" * len(rounds),
-    ]
-    by = {(r["task"], r["label"], r["round"]): r for r in teaching}
-    for task in data["tasks"]:
-        for label in data["labels"]:
-            if not any((task, label, k) in by for k in rounds):
-                continue
-            figures = " | ".join(_figure(by.get((task, label, k))) for k in rounds)
-            lines.append(f"| {md(task)} | {md(label)} | {figures} |")
-    return lines + [""]
-
-
-def _teaching_table(data: dict) -> list[str]:
-    finals = [r for r in data["rows"] if r["final"] and r["teaching"]]
-    if not finals:
-        return []
-    start = {(r["task"], r["label"]): r for r in data["rows"] if r["round"] == 0}
-    lines = [
-        "## How the teaching went",
-        "",
-        (
-            "Means over seeds. Evaluation length: steps per evaluation episode after round 0 and "
-            "after the last round (an episode that fails runs to the task's step limit). "
-            "Take-overs and teaching success: per teaching episode of the last round. N\\_cor "
-            "(correction steps) and N\\_neg (agent steps marked bad) over all rounds; F\\_cor = "
-            "N\\_cor / (N\\_pos + N\\_neg); α: the correction weight of the last retraining."
-        ),
-        "",
-        "| task | method | evaluation length | take-overs | N\\_cor | N\\_neg | F\\_cor | α "
-        "| teaching success |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in finals:
-        t = r["teaching"]
-        first = start.get((r["task"], r["label"]), {}).get("mean_length")
-        length = f"{_num(first, 0)} → {_num(r['mean_length'], 0)}"
-        success = _pct(t["teaching_success"]) if t["teaching_success"] is not None else "–"
-        lines.append(
-            f"| {md(r['task'])} | {md(r['label'])} | {length} | "
-            f"{_num(r['interventions_per_episode'], 1)} | {_num(t['n_cor'], 0)} | "
-            f"{_num(t['n_neg'], 0)} | {_num(t['f_cor'], 2)} | {_num(t['alpha'], 2)} | {success} |"
-        )
-    return lines + [""]
-
-
-def _num(x: float | None, digits: int) -> str:
-    return "–" if x is None else f"{x:.{digits}f}"
-
-
-def _stage_tables(data: dict) -> list[str]:
-    lines = [
-        "## Cumulative stage success (Table II form)",
-        "",
-        (
-            "After each method's last round; an episode counts for a stage only if it reached every "
-            "stage before it, in order."
-        ),
-        "",
-    ]
-    finals = [r for r in data["rows"] if r["final"]]
-    for task in data["tasks"]:
-        rows = [r for r in finals if r["task"] == task]
-        if not rows:
-            continue
-        with_paper = [r for r in rows if r["paper_stages"]]
-        header = [md(r["label"]) for r in rows] + [f"{md(r['label'])} (paper)" for r in with_paper]
-        lines += [
-            f"### {md(task)}",
-            "",
-            "| stage | " + " | ".join(header) + " |",
-            "|---|" + "---|" * len(header),
-        ]
-        for i, stage in enumerate(rows[0]["stage_names"]):
-            ours = []
-            for r in rows:
-                lo, hi = r["stage_intervals"][i]
-                spread = f" ({_pct(lo)}–{_pct(hi)})" if len(r["seeds"]) > 1 else ""
-                ours.append(f"{_pct(r['stage_means'][i])}{spread}")
-            theirs = [
-                f"{r['paper_stages'][i][1]:g}%" if i < len(r["paper_stages"]) else "–"
-                for r in with_paper
-            ]
-            lines.append(f"| {md(stage)} | " + " | ".join(ours + theirs) + " |")
-        lines.append("")
-    return lines
-
-
-def _pct(x: float) -> str:
-    return f"{100 * x:.0f}%"
-
-
-def _points(x: float) -> str:
-    return f"{100 * x:+.0f}"
-
-
-_MD_SPECIAL = re.compile(r"([\\`*_\[\]<>|~&])")
-
-
-def md(text: str) -> str:
-    """Text as Markdown shows it literally: no emphasis, links, HTML or broken table cells."""
-    return _MD_SPECIAL.sub(r"\\\1", str(text))

@@ -1,0 +1,231 @@
+"""A sweep's report as Markdown, and the data its two figures are drawn from
+(aia_engine.render.charts), from the aggregate of aia_engine.bench.sweep.report."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+from aia_engine.render.markdown import escape, table
+from aia_engine.render.numbers import number, percent, points
+
+TEACHING_NOTE = (
+    "Means over seeds. Evaluation length: steps per evaluation episode after round 0 and after "
+    "the last round (an episode that fails runs to the task's step limit). Take-overs and "
+    "teaching success: per teaching episode of the last round. N_cor (correction steps) and "
+    "N_neg (agent steps marked bad) over all rounds; F_cor = N_cor / (N_pos + N_neg); α: the "
+    "correction weight of the last retraining."
+)
+
+
+def _left_aligned(header: list[str], rows: list[list[str]]) -> str:
+    return table(header, rows, numeric_from=len(header))
+
+
+def markdown(data: dict, stem: str, layout: dict) -> str:
+    seeds = data["seeds"]
+    s = data["settings"]
+    lines = [f"# {escape(data['sweep'])}", ""]
+    if data["description"]:
+        lines += [escape(data["description"]), ""]
+    c = data["cells"]
+    settings = "; ".join(
+        f"{k.replace('_', ' ')} {escape(str(v))}" for k, v in s.items() if v is not None
+    )
+    lines += [
+        (
+            f"{c['finished']} of {c['total']} cells finished ({escape(data['source'])}"
+            + (f", run for {c['total']} of its {c['preset_total']} cells"
+               if c.get("preset_total") and c["preset_total"] != c["total"] else "")
+            + f"); seeds {', '.join(map(str, seeds))}. Settings: {settings}."
+        ),
+        "",
+        (
+            f'Each figure: {data["statistic"]}; one seed gives no interval. "paper" is the published '
+            "figure (RLBench in CoppeliaSim, human teachers), shown where the paper has one for the "
+            "same method, demonstrations and round; for AIA (Fig. 7) and the stage tables (Table II) "
+            "the paper does not say after how many rounds, so theirs sits beside our last round."
+        ),
+        "",
+    ]
+    lines += _success_table(data)
+    lines += ["", f"![success heatmap]({stem}-heatmap.svg)", ""]
+    if data["aia_vs_ceil"]:
+        lines += _comparison(data["aia_vs_ceil"])
+    lines += _rounds_table(data, stem)
+    lines += _teaching_table(data)
+    if layout.get("stages"):
+        lines += _stage_tables(data)
+    if c["missing"]:
+        lines += ["## Cells not finished", "", ", ".join(escape(m) for m in c["missing"]), ""]
+    return "\n".join(lines) + "\n"
+
+
+def _success_table(data: dict) -> list[str]:
+    by = {(r["task"], r["label"], r["round"]): r for r in data["rows"]}
+    names = [column_name(label, k, data["columns"]) for label, k in data["columns"]]
+    rows = [
+        [task, *(_figure(by.get((task, label, k))) for label, k in data["columns"])]
+        for task in data["tasks"]
+    ]
+    return ["## Success", "", _left_aligned(["task", *names], rows)]
+
+
+def _figure(row: dict | None) -> str:
+    if row is None:
+        return "–"
+    lo, hi = row["interval95"]
+    spread = f" ({percent(lo)}–{percent(hi)})" if len(row["seeds"]) > 1 else " (1 seed)"
+    paper = f" · paper {row['paper']:g}%" if row["paper"] is not None else ""
+    return f"{percent(row['mean'])}{spread}{paper}"
+
+
+def _comparison(comparisons: list[dict]) -> list[str]:
+    lines = [
+        "## AIA against CEIL",
+        "",
+        "After the last round, AIA minus CEIL in percentage points, paired by seed:",
+        "",
+    ]
+    for c in comparisons:
+        diff, (lo, hi) = c["mean_difference"], c["interval95"]
+        n = len(c["seeds"])
+        spread = f" (95% interval {points(lo)} to {points(hi)})" if n > 1 else ""
+        if n > 1 and lo > 0:
+            verdict = "AIA is better than CEIL here"
+        elif n > 1 and hi < 0:
+            verdict = "AIA is worse than CEIL here"
+        elif diff > 0:
+            verdict = f"AIA is ahead, but not clearly at {n} seed{'s' if n > 1 else ''}"
+        else:
+            verdict = "AIA does not beat CEIL here"
+        lines.append(
+            f"- {escape(c['task'])}: AIA {percent(c['a_mean'])}, CEIL {percent(c['b_mean'])}: "
+            f"{points(diff)}{spread} over {n} seed{'s' if n > 1 else ''}; {verdict}."
+        )
+    return lines + [""]
+
+
+def _rounds_table(data: dict, stem: str) -> list[str]:
+    teaching = [r for r in data["rows"] if r["method"] != "bc"]
+    if not teaching:
+        return []
+    rounds = sorted({r["round"] for r in teaching})
+    by = {(r["task"], r["label"], r["round"]): r for r in teaching}
+    rows = [
+        [task, label, *(_figure(by.get((task, label, k))) for k in rounds)]
+        for task in data["tasks"]
+        for label in data["labels"]
+        if any((task, label, k) in by for k in rounds)
+    ]
+    return [
+        "## After each round",
+        "",
+        "Round 0 is BC on the demonstrations, the same for every method of a seed.",
+        "",
+        f"![success after each round]({stem}-rounds.svg)",
+        "",
+        _left_aligned(["task", "method", *(f"round {k}" for k in rounds)], rows),
+        "",
+    ]
+
+
+def _teaching_table(data: dict) -> list[str]:
+    finals = [r for r in data["rows"] if r["final"] and r["teaching"]]
+    if not finals:
+        return []
+    start = {(r["task"], r["label"]): r for r in data["rows"] if r["round"] == 0}
+    header = [
+        "task",
+        "method",
+        "evaluation length",
+        "take-overs",
+        "N_cor",
+        "N_neg",
+        "F_cor",
+        "α",
+        "teaching success",
+    ]
+    rows = []
+    for r in finals:
+        t = r["teaching"]
+        first = start.get((r["task"], r["label"]), {}).get("mean_length")
+        rows.append(
+            [
+                r["task"],
+                r["label"],
+                f"{number(first, 0)} → {number(r['mean_length'], 0)}",
+                number(r["interventions_per_episode"], 1),
+                number(t["n_cor"], 0),
+                number(t["n_neg"], 0),
+                number(t["f_cor"], 2),
+                number(t["alpha"], 2),
+                percent(t["teaching_success"]),
+            ]
+        )
+    return ["## How the teaching went", "", escape(TEACHING_NOTE), "", _left_aligned(header, rows), ""]
+
+
+def _stage_tables(data: dict) -> list[str]:
+    lines = [
+        "## Cumulative stage success (Table II form)",
+        "",
+        (
+            "After each method's last round; an episode counts for a stage only if it reached every "
+            "stage before it, in order."
+        ),
+        "",
+    ]
+    finals = [r for r in data["rows"] if r["final"]]
+    for task in data["tasks"]:
+        rows = [r for r in finals if r["task"] == task]
+        if not rows:
+            continue
+        with_paper = [r for r in rows if r["paper_stages"]]
+        header = ["stage", *(r["label"] for r in rows), *(f"{r['label']} (paper)" for r in with_paper)]
+        cells = []
+        for i, stage in enumerate(rows[0]["stage_names"]):
+            ours = []
+            for r in rows:
+                lo, hi = r["stage_intervals"][i]
+                spread = f" ({percent(lo)}–{percent(hi)})" if len(r["seeds"]) > 1 else ""
+                ours.append(f"{percent(r['stage_means'][i])}{spread}")
+            theirs = [
+                f"{r['paper_stages'][i][1]:g}%" if i < len(r["paper_stages"]) else "–"
+                for r in with_paper
+            ]
+            cells.append([stage, *ours, *theirs])
+        lines += [f"### {escape(task)}", "", _left_aligned(header, cells), ""]
+    return lines
+
+
+# -- the figures' data -----------------------------------------------------------------------
+
+
+def heatmap_data(data: dict) -> tuple:
+    """(title, tasks, column names, {(task, column): (mean, paper)}) for ``heatmap_svg``."""
+    by = {(r["task"], r["label"], r["round"]): r for r in data["rows"]}
+    names = [column_name(label, round_, data["columns"]) for label, round_ in data["columns"]]
+    cells = {}
+    for task in data["tasks"]:
+        for (label, round_), name in zip(data["columns"], names):
+            row = by.get((task, label, round_))
+            if row:
+                cells[(task, name)] = (row["mean"], row["paper"])
+    title = f"{data['sweep']}: success (%), mean over seeds (the paper's in brackets)"
+    return title, data["tasks"], names, cells
+
+
+def curve_data(data: dict) -> tuple:
+    """(title, tasks, {task: {label: [(round, mean, lo, hi, paper)]}}) for ``curves_svg``."""
+    series: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    for r in data["rows"]:
+        series[r["task"]][r["label"]].append((r["round"], r["mean"], *r["interval95"], r["paper"]))
+    title = (
+        f"{data['sweep']}: success after each round, mean over seeds, 95% interval; hollow: paper"
+    )
+    return title, data["tasks"], data["labels"], {t: dict(v) for t, v in series.items()}
+
+
+def column_name(label: str, round_: int, columns: list) -> str:
+    rounds_of_label = [k for lab, k in columns if lab == label]
+    return f"{label} r{round_}" if len(rounds_of_label) > 1 else label
