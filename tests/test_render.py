@@ -1,8 +1,11 @@
 """The rendering package: escapers, table writers and the axes, on tiny inputs with exact results."""
 
+import io
 import json
 from pathlib import Path
 from xml.etree import ElementTree
+
+import numpy as np
 
 from aia_engine.bench.compare import write_comparison
 from aia_engine.render import csv, html, markdown
@@ -69,3 +72,23 @@ def test_a_sweep_named_with_a_control_character_still_gives_well_formed_figures(
         assert title.text.startswith("bell\\x07")
     text = (tmp_path / "out" / "bell.md").read_text()
     assert "\x07" not in text and "\x1b" not in text and "tab\\\\x1bcolour" in text
+
+
+def test_a_half_block_picture_keeps_the_aspect_and_measures_its_width():
+    from rich.console import Console
+    from rich.table import Table
+
+    from aia_engine.render.halfblock import HalfBlockEncoder
+
+    rgb = np.zeros((48, 64, 3), np.uint8)
+    rgb[24:] = 255  # 48 x 64 pixels at 16 cells wide: 12 pixel rows, 6 cells
+    picture = HalfBlockEncoder().picture(rgb, 16)
+    assert len(picture.lines) == 6 and all(sum(len(s.text) for s in line) == 16 for line in picture.lines)
+    grid = Table.grid(padding=(0, 2))
+    grid.add_row(picture, "label")
+    console = Console(width=80, color_system=None, file=io.StringIO())
+    with console.capture() as capture:
+        console.print(grid)
+    lines = capture.get().splitlines()
+    assert len(lines) == 6 and all(line.startswith("\u2580" * 16 + "  ") for line in lines)
+    assert lines[0].rstrip().endswith("label")

@@ -10,8 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
+from aia_engine.render.pixels import resample
 from aia_tui.graphics import encode
-from aia_tui.graphics.image import resample
 from aia_tui.graphics.sixel import MAX_REGISTERS, adaptive_palette, encode_sixel, median_cut, run_length
 
 IMAGES = Path(__file__).resolve().parents[1] / "docs" / "images"

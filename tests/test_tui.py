@@ -37,8 +37,10 @@ from aia_tui.components.timeline import ControlTimeline, bucket
 from aia_tui.graphics import UnknownGraphicsError, check_mode, encode
 from aia_tui.graphics.bench import SCENE_BOX, WRIST_BOX, measure_encoders, terminal_bytes
 from aia_tui.graphics.detect import Capabilities, choose_mode, next_mode, parse_replies
-from aia_tui.graphics.halfblock import HalfBlockEncoder, xterm256
-from aia_tui.graphics.image import fit_cells, resample
+from aia_engine.render.halfblock import xterm256
+from aia_engine.render.pixels import resample
+from aia_tui.graphics.halfblock import HalfBlockEncoder
+from aia_tui.graphics.image import fit_cells
 from aia_tui.graphics.sixel import adaptive_palette
 from aia_tui.sessions import episode_controls, list_sessions
 from aia_tui.settings import Settings

@@ -79,7 +79,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     from rich.live import Live
     from rich.table import Table
 
-    from aia_engine.halfblock import halfblock_text
+    from aia_engine.render.halfblock import HalfBlockEncoder
     from aia_engine.tasks.env import TaskEnv
     from aia_engine.tasks.registry import task_class
     from aia_engine.teach.demos import record_oracle_episode
@@ -93,6 +93,7 @@ def cmd_show(args: argparse.Namespace) -> int:
             env.close()
             console.print(f"{task}: {'success' if ep.success else 'failure'} in {ep.length} steps")
         return 0
+    encoder = HalfBlockEncoder()
     with Live(console=console, auto_refresh=False) as live:
         for task in tasks:
             names = task_class(task).stage_names
@@ -100,7 +101,7 @@ def cmd_show(args: argparse.Namespace) -> int:
             obs = env.reset(args.seed)
             for step in range(env.max_steps + 1):
                 grid = Table.grid(padding=(0, 2))
-                grid.add_row(halfblock_text(obs.rgb, 48), halfblock_text(obs.scene, 64))
+                grid.add_row(encoder.picture(obs.rgb, 48), encoder.picture(obs.scene, 64))
                 stages = "  ".join(
                     f"[green]✔ {n}[/]" if ok else f"[dim]· {n}[/]" for n, ok in zip(names, env.stages)
                 )

@@ -1,94 +1,17 @@
-"""Half-block encoding: each cell shows two stacked pixels, "▀" in the upper colour on the lower.
-
-Works in every terminal over SSH. Truecolor is quantised to 6 bits per channel, which the eye
-does not see at this size but which lets consecutive cells share a style (fewer bytes) and
-lets styles be reused across frames (no per-frame style building). The 256-colour palette is
-the xterm cube and grey ramp, for terminals without truecolor.
-"""
+"""Half-block pictures as Textual strips, for the camera views; the encoding itself is
+aia_engine.render.halfblock, which `aia tasks show` shares."""
 
 from __future__ import annotations
 
 import numpy as np
-from rich.color import Color
-from rich.segment import Segment
-from rich.style import Style
 from textual.strip import Strip
 
-from aia_tui.graphics.image import resample
-
-UPPER_HALF = "\u2580"
-PALETTES = ("truecolor", "256")
-_CUBE_LEVELS = np.array([0, 95, 135, 175, 215, 255])
-_NEAREST_LEVEL = np.abs(np.arange(256)[:, None] - _CUBE_LEVELS[None, :]).argmin(axis=1)
-_MAX_STYLES = 1 << 16
+from aia_engine.render import halfblock
 
 
-def xterm256(rgb: np.ndarray) -> np.ndarray:
-    """The nearest xterm-256 colour index (cube 16-231 or grey 232-255) of each pixel."""
-    levels = _NEAREST_LEVEL[rgb]
-    cube = _CUBE_LEVELS[levels]
-    cube_index = 16 + 36 * levels[..., 0] + 6 * levels[..., 1] + levels[..., 2]
-    grey_step = np.clip(np.rint((rgb.mean(axis=-1) - 8) / 10), 0, 23).astype(int)
-    grey = (8 + 10 * grey_step)[..., None]
-    rgb_i = rgb.astype(int)
-    cube_error = ((cube - rgb_i) ** 2).sum(axis=-1)
-    grey_error = ((grey - rgb_i) ** 2).sum(axis=-1)
-    return np.where(grey_error < cube_error, 232 + grey_step, cube_index)
-
-
-class HalfBlockEncoder:
-    """Encodes frames to strips, keeping the styles it made for the next frames.
-
-    One encoder per camera thread: the caches are not shared between threads.
-    """
-
-    def __init__(self, palette: str = "truecolor") -> None:
-        if palette not in PALETTES:
-            raise ValueError(f"unknown palette {palette!r}; valid: {', '.join(PALETTES)}")
-        self.palette = palette
-        self._colors: dict[int, Color] = {}
-        self._styles: dict[int, Style] = {}
-
-    def _pixel_codes(self, image: np.ndarray) -> tuple[np.ndarray, int]:
-        """One integer per pixel naming its colour, and how many bits a code takes."""
-        if self.palette == "256":
-            return xterm256(image).astype(np.int64), 8
-        q = (image >> 2).astype(np.int64)
-        return (q[..., 0] << 12) | (q[..., 1] << 6) | q[..., 2], 18
-
-    def _color(self, code: int) -> Color:
-        color = self._colors.get(code)
-        if color is None:
-            if self.palette == "256":
-                color = Color.from_ansi(code)
-            else:
-                r, g, b = (code >> 12) & 63, (code >> 6) & 63, code & 63
-                color = Color.from_rgb((r << 2) | (r >> 4), (g << 2) | (g >> 4), (b << 2) | (b >> 4))
-            self._colors[code] = color
-        return color
-
-    def _style(self, pair: int, bits: int) -> Style:
-        style = self._styles.get(pair)
-        if style is None:
-            if len(self._styles) >= _MAX_STYLES:
-                self._styles.clear()
-            mask = (1 << bits) - 1
-            style = self._styles[pair] = Style.from_color(self._color(pair >> bits), self._color(pair & mask))
-        return style
+class HalfBlockEncoder(halfblock.HalfBlockEncoder):
+    """The shared encoder, its lines as strips (one encoder per camera thread)."""
 
     def encode(self, rgb: np.ndarray, cols: int, rows: int) -> list[Strip]:
         """``rgb`` (H, W, 3) uint8 as ``rows`` strips of ``cols`` cells."""
-        image = resample(rgb, rows * 2, cols)
-        codes, bits = self._pixel_codes(image)
-        pairs = ((codes[0::2] << bits) | codes[1::2]).tolist()
-        strips = []
-        for line in pairs:
-            segments = []
-            start, current = 0, line[0]
-            for x in range(1, cols):
-                if line[x] != current:
-                    segments.append(Segment(UPPER_HALF * (x - start), self._style(current, bits)))
-                    start, current = x, line[x]
-            segments.append(Segment(UPPER_HALF * (cols - start), self._style(current, bits)))
-            strips.append(Strip(segments, cols))
-        return strips
+        return [Strip(line, cols) for line in self.lines(rgb, cols, rows)]

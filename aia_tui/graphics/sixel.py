@@ -14,7 +14,7 @@ import heapq
 
 import numpy as np
 
-from aia_tui.graphics.image import resample
+from aia_engine.render.pixels import resample
 
 MAX_REGISTERS = 256
 _PERCENT_LEVELS = 101
