@@ -1,9 +1,10 @@
-"""Markdown: untrusted text shown literally, and tables."""
+"""Markdown: untrusted text shown literally, tables, and a report's blocks."""
 
 from __future__ import annotations
 
 import re
 
+from aia_engine.render.document import Block, Bullets, Heading, Paragraph, Table
 from aia_engine.text import visible
 
 # Characters that could make untrusted text into markup, links or raw HTML, or break a table
@@ -25,3 +26,18 @@ def table(header: list[str], rows: list[list[str]], numeric_from: int = 1) -> st
         "| " + " | ".join(cell if line is align else escape(cell) for cell in line) + " |"
         for line in lines
     )
+
+
+def document(blocks: list[Block]) -> str:
+    """The blocks as Markdown, a blank line between them; figures left out."""
+    parts = []
+    for block in blocks:
+        if isinstance(block, Heading):
+            parts.append(f"{'#' * block.level} {escape(block.text)}")
+        elif isinstance(block, Paragraph):
+            parts.append(f"**{escape(block.text)}**" if block.warning else escape(block.text))
+        elif isinstance(block, Table):
+            parts.append(table(block.header, block.rows, block.numeric_from))
+        elif isinstance(block, Bullets):
+            parts.append("\n".join(f"- {escape(item)}" for item in block.items))
+    return "\n\n".join(parts) + "\n"

@@ -39,6 +39,7 @@ from aia_engine.data.episode_table import EPISODE_COLUMNS
 from aia_engine.render import html, markdown
 from aia_engine.render.charts import svg_loss, svg_stages, svg_success
 from aia_engine.render.csv import table as csv_table
+from aia_engine.render.document import Block, Bullets, Figures, Heading, Paragraph, Table
 from aia_engine.render.numbers import interval, number, percent, setting
 from aia_engine.text import visible
 
@@ -207,49 +208,74 @@ EFFORT_NOTE = (
 
 
 
-# -- Markdown ------------------------------------------------------------------------------
+# -- the document ---------------------------------------------------------------------------
+
+
+def _blocks(summary: dict, page: bool) -> list[Block]:
+    """The export's sections, in order; the HTML ``page`` adds its figures, the training loss
+    and where it was exported from."""
+    s = summary["settings"]
+    evaluated = [r for r in summary["rounds"] if r["status"] == "evaluated"]
+    blocks: list[Block] = [Heading(1, f"Teaching session {summary['session']['name']}")]
+    if note := _status_line(summary):
+        blocks.append(Paragraph(note, warning=True))
+    blocks += [
+        Heading(2, "Settings"),
+        Table(["setting", "value"], [list(r) for r in _settings_rows(summary)], 2),
+        Heading(3, f"Method settings ({s['method'].get('name', '')})"),
+        Table(["setting", "value"], [list(r) for r in _parameter_rows(s["method"])], 2),
+        Heading(3, f"Teacher parameters ({s['teacher'].get('name', '')})"),
+        Table(["parameter", "value"], [list(r) for r in _parameter_rows(s["teacher"])], 2),
+        Heading(2, "Success per round"),
+    ]
+    if page:
+        blocks.append(
+            Figures(
+                [
+                    (svg_success(evaluated), "Success per round; whiskers: 95% Wilson interval."),
+                    (svg_stages(evaluated, summary["stage_names"]), "Cumulative stage success per round."),
+                ]
+            )
+            if evaluated
+            else Paragraph(NOT_EVALUATED)
+        )
+    if summary["rounds"]:
+        blocks.append(Table(SUCCESS_HEADER, _success_rows(summary), 2))
+    elif not page:
+        blocks.append(Paragraph(NOT_EVALUATED))
+    blocks.append(Heading(2, "Stage success per round"))
+    if evaluated:
+        blocks += [Paragraph(STAGE_NOTE), Table(*_stage_table(summary))]
+    else:
+        blocks.append(Paragraph(NOT_EVALUATED))
+    blocks += [
+        Heading(2, "Human effort"),
+        Table(EFFORT_HEADER, _effort_rows(summary), total_last=True),
+        Paragraph(EFFORT_NOTE.format(hz=summary["control_hz"])),
+        Heading(2, "Episodes"),
+    ]
+    for title, rows in rounds_of(summary["episodes"]):
+        blocks += [Heading(3, title), Table(TABLE_HEADER, rows, 2)]
+    blocks += [
+        Paragraph(TABLE_NOTE),
+        Heading(2, "Retraining and evaluation time"),
+        Table(TIMES_HEADER, _times_rows(summary), total_last=True),
+    ]
+    if page:
+        blocks.append(Heading(2, "Training loss"))
+        if summary["loss_history"]:
+            blocks.append(Figures([(svg_loss(summary["loss_history"]), LOSS_NOTE)]))
+        else:
+            blocks.append(Paragraph(NO_LOSS))
+    if summary["warnings"]:
+        blocks += [Heading(2, "Warnings"), Bullets(summary["warnings"])]
+    if page:
+        blocks.append(Paragraph(f"Exported by aia {__version__} from {summary['session']['path']}."))
+    return blocks
 
 
 def render_markdown(summary: dict) -> str:
-    s = summary["settings"]
-    parts = [f"# Teaching session {markdown.escape(summary['session']['name'])}"]
-    if note := _status_line(summary):
-        parts.append(f"**{markdown.escape(note)}**")
-    parts += [
-        "## Settings",
-        markdown.table(["setting", "value"], [list(r) for r in _settings_rows(summary)], 2),
-    ]
-    parts += [
-        f"### Method settings ({markdown.escape(s['method'].get('name', ''))})",
-        markdown.table(["setting", "value"], [list(r) for r in _parameter_rows(s["method"])], 2),
-    ]
-    parts += [
-        f"### Teacher parameters ({markdown.escape(s['teacher'].get('name', ''))})",
-        markdown.table(["parameter", "value"], [list(r) for r in _parameter_rows(s["teacher"])], 2),
-    ]
-    parts.append("## Success per round")
-    if summary["rounds"]:
-        parts.append(markdown.table(SUCCESS_HEADER, _success_rows(summary), 2))
-    else:
-        parts.append(NOT_EVALUATED)
-    parts.append("## Stage success per round")
-    if summary["session"]["rounds_evaluated"]:
-        parts += [STAGE_NOTE, markdown.table(*_stage_table(summary))]
-    else:
-        parts.append(NOT_EVALUATED)
-    parts += [
-        "## Human effort",
-        markdown.table(EFFORT_HEADER, _effort_rows(summary)),
-        markdown.escape(EFFORT_NOTE.format(hz=summary["control_hz"])),
-    ]
-    parts.append("## Episodes")
-    for title, rows in rounds_of(summary["episodes"]):
-        parts += [f"### {title}", markdown.table(TABLE_HEADER, rows, 2)]
-    parts.append(markdown.escape(TABLE_NOTE))
-    parts += ["## Retraining and evaluation time", markdown.table(TIMES_HEADER, _times_rows(summary))]
-    if summary["warnings"]:
-        parts += ["## Warnings", "\n".join(f"- {markdown.escape(w)}" for w in summary["warnings"])]
-    return "\n\n".join(parts) + "\n"
+    return markdown.document(_blocks(summary, page=False))
 
 
 # -- HTML ----------------------------------------------------------------------------------
@@ -278,73 +304,12 @@ svg text { font: 12px system-ui, sans-serif; fill: currentColor; }
 
 
 def render_html(summary: dict) -> str:
-    s = summary["settings"]
     name = html.escape(summary["session"]["name"])
-    evaluated = [r for r in summary["rounds"] if r["status"] == "evaluated"]
-    body = [f"<h1>Teaching session {name}</h1>"]
-    if note := _status_line(summary):
-        body.append(f'<p class="warn">{html.escape(note)}</p>')
-    body += [
-        "<h2>Settings</h2>",
-        html.table(["setting", "value"], [list(r) for r in _settings_rows(summary)], 2),
-    ]
-    body += [
-        f"<h3>Method settings ({html.escape(s['method'].get('name', ''))})</h3>",
-        html.table(["setting", "value"], [list(r) for r in _parameter_rows(s["method"])], 2),
-        f"<h3>Teacher parameters ({html.escape(s['teacher'].get('name', ''))})</h3>",
-        html.table(["parameter", "value"], [list(r) for r in _parameter_rows(s["teacher"])], 2),
-    ]
-    body.append("<h2>Success per round</h2>")
-    if evaluated:
-        body.append(
-            f'<div class="charts"><figure>{svg_success(evaluated)}<figcaption class="note">Success per '
-            f"round; whiskers: 95% Wilson interval.</figcaption></figure><figure>"
-            f'{svg_stages(evaluated, summary["stage_names"])}<figcaption class="note">Cumulative stage '
-            f"success per round.</figcaption></figure></div>"
-        )
-    else:
-        body.append(f'<p class="note">{html.escape(NOT_EVALUATED)}</p>')
-    if summary["rounds"]:
-        body.append(html.table(SUCCESS_HEADER, _success_rows(summary), 2))
-    body.append("<h2>Stage success per round</h2>")
-    if evaluated:
-        body += [f'<p class="note">{html.escape(STAGE_NOTE)}</p>', html.table(*_stage_table(summary))]
-    else:
-        body.append(f'<p class="note">{html.escape(NOT_EVALUATED)}</p>')
-    body += [
-        "<h2>Human effort</h2>",
-        html.table(EFFORT_HEADER, _effort_rows(summary), total_last=True),
-        f'<p class="note">{html.escape(EFFORT_NOTE.format(hz=summary["control_hz"]))}</p>',
-    ]
-    body.append("<h2>Episodes</h2>")
-    for title, rows in rounds_of(summary["episodes"]):
-        body += [f"<h3>{html.escape(title)}</h3>", html.table(TABLE_HEADER, rows, 2)]
-    body.append(f'<p class="note">{html.escape(TABLE_NOTE)}</p>')
-    body += [
-        "<h2>Retraining and evaluation time</h2>",
-        html.table(TIMES_HEADER, _times_rows(summary), total_last=True),
-    ]
-    body.append("<h2>Training loss</h2>")
-    if summary["loss_history"]:
-        body.append(
-            f'<figure>{svg_loss(summary["loss_history"])}<figcaption class="note">'
-            f"{html.escape(LOSS_NOTE)}</figcaption></figure>"
-        )
-    else:
-        body.append(f'<p class="note">{html.escape(NO_LOSS)}</p>')
-    if summary["warnings"]:
-        body += [
-            "<h2>Warnings</h2>",
-            "<ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in summary["warnings"]) + "</ul>",
-        ]
-    body.append(
-        f'<p class="note">Exported by aia {html.escape(__version__)} from {html.escape(summary["session"]["path"])}.</p>'
-    )
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; style-src 'unsafe-inline'\">"
         f'<meta name="viewport" content="width=device-width, initial-scale=1"><title>AIA session {name}</title>'
-        f"<style>{CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
+        f"<style>{CSS}</style></head><body>\n" + html.document(_blocks(summary, page=True)) + "\n</body></html>\n"
     )
 
 
