@@ -8,9 +8,14 @@ frame: a 4-byte big-endian length, then a 1-byte kind, then the payload:
             (height x width x 3, row-major); frames are "latest wins": a sender keeps only the
             newest per camera and a slow reader never builds a backlog
 
-Message types, engine -> app: hello, status, step, episode_done, train_progress,
-eval_progress, round_done, log, error, finished. App -> engine: take_over, release, move, good,
-bad, abort, pause, speed, quit, with the fields of ``COMMAND_FIELDS`` and no others.
+Every message is a typed dataclass here, its fields the JSON object's (besides "type").
+Engine -> app (``ENGINE_MESSAGES``): hello, status, step, episode_done, train_progress,
+eval_progress, round_done, log, error, finished, and catalog (what the engine process prints
+for ``--catalog``: tasks, methods, teacher profiles and the session settings). App -> engine
+(``COMMANDS``): take_over, release, move, good, bad, abort, pause, speed, quit. Each side
+decodes what it reads with the same checks (``decode_message``, ``decode_command``): an unknown
+type, a field the message does not have, a missing or mistyped field are refused with a
+ProtocolError that names the problem, never acted on. The hello carries ``PROTOCOL_VERSION``.
 
 The engine reads commands from a peer it does not trust: a command frame holds at most
 ``MAX_COMMAND`` bytes of UTF-8 JSON, nested at most ``MAX_DEPTH`` deep, with integers of at most
@@ -21,26 +26,25 @@ only a length no frame can have (``StreamError``) means the stream cannot be fol
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import json
 import math
 import re
 import socket
 import struct
 import threading
+import types
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import ClassVar, Literal
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2  # 2: typed messages, the catalog, the key rates in the hello
 MAX_MESSAGE = 64 * 1024 * 1024  # any frame (an image is the largest)
 MAX_COMMAND = 64 * 1024  # an app -> engine frame; a command is a few hundred bytes
 MAX_DEPTH = 32  # of JSON arrays and objects; a message nests a few levels
 MAX_INT_DIGITS = 20  # of a JSON integer (a 64-bit integer has at most 20); far below Python's 4300
-
-ENGINE_TYPES = frozenset(
-    {"hello", "status", "step", "episode_done", "train_progress", "eval_progress", "round_done",
-     "log", "error", "finished"}
-)
-
 
 class ProtocolError(Exception):
     """A message that breaks the protocol; the message says which rule."""
@@ -54,19 +58,80 @@ def is_finite_number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
+# -- what a field may hold --------------------------------------------------------------------
+
+
 @dataclass(frozen=True)
 class FieldKind:
-    """What a command's field may hold."""
+    """What a message's field may hold; ``convert`` makes the checked JSON value the field's
+    Python value (a list a tuple, an object its dataclass)."""
 
     description: str
     accepts: Callable[[object], bool]
+    convert: Callable[[object], object] = lambda value: value
 
 
-NUMBER = FieldKind("a finite number", is_finite_number)
+NUMBER = FieldKind("a finite number", is_finite_number, float)
 WHOLE_NUMBER = FieldKind("a whole number", lambda v: isinstance(v, int) and not isinstance(v, bool))
 FLAG = FieldKind("true or false", lambda v: isinstance(v, bool))
+TEXT = FieldKind("a string", lambda v: isinstance(v, str))
 VECTOR3 = FieldKind("a list of 3 finite numbers",
-                    lambda v: isinstance(v, list) and len(v) == 3 and all(map(is_finite_number, v)))
+                    lambda v: isinstance(v, list) and len(v) == 3 and all(map(is_finite_number, v)),
+                    lambda v: tuple(float(x) for x in v))
+
+
+def optional(kind: FieldKind) -> FieldKind:
+    return FieldKind(f"{kind.description} or null", lambda v: v is None or kind.accepts(v),
+                     lambda v: None if v is None else kind.convert(v))
+
+
+def list_of(kind: FieldKind) -> FieldKind:
+    return FieldKind(f"a list of {_plural(kind.description)}",
+                     lambda v: isinstance(v, list) and all(map(kind.accepts, v)),
+                     lambda v: tuple(kind.convert(x) for x in v))
+
+
+def mapping_of(kind: FieldKind) -> FieldKind:
+    return FieldKind(f"an object of {_plural(kind.description)}",
+                     lambda v: isinstance(v, dict) and all(map(kind.accepts, v.values())),
+                     lambda v: {str(k): kind.convert(x) for k, x in v.items()})
+
+
+def record_of(cls: type) -> FieldKind:
+    """A nested object with the fields of the dataclass ``cls``, checked as a message is."""
+    return FieldKind(f"an object of {cls.__name__}", lambda v: isinstance(v, dict),
+                     lambda v: _build(cls, v, cls.__name__, "these"))
+
+
+def _plural(description: str) -> str:
+    for article in ("a ", "an "):
+        if description.startswith(article):
+            return description[len(article):].replace("number", "numbers").replace("string", "strings") \
+                .replace("object", "objects")
+    return description
+
+
+def kind_of(hint) -> FieldKind:
+    """The FieldKind of a type annotation: int, float, bool, str, a dataclass, a Literal of strings, ``X | None``,
+    ``tuple[X, ...]``, ``tuple[float, float, float]`` and ``dict[str, X]``."""
+    simple = {int: WHOLE_NUMBER, float: NUMBER, bool: FLAG, str: TEXT}
+    if hint in simple:
+        return simple[hint]
+    if dataclasses.is_dataclass(hint):
+        return record_of(hint)
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is typing.Literal:
+        return FieldKind(f"one of {', '.join(map(repr, args))}", lambda v: isinstance(v, str) and v in args)
+    if origin in (types.UnionType, typing.Union) and type(None) in args:
+        (inner,) = [a for a in args if a is not type(None)]
+        return optional(kind_of(inner))
+    if origin is tuple and args == (float, float, float):
+        return VECTOR3
+    if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+        return list_of(kind_of(args[0]))
+    if origin is dict and args[0] is str:
+        return mapping_of(kind_of(args[1]))
+    raise TypeError(f"no field kind for {hint!r}")
 
 
 @dataclass(frozen=True)
@@ -75,14 +140,326 @@ class Field:
     required: bool = False
 
 
-# Each command's fields besides "type"; a command with any other field is refused.
-COMMAND_FIELDS: dict[str, dict[str, Field]] = {
-    "take_over": {}, "release": {}, "good": {}, "bad": {}, "abort": {}, "quit": {},
-    "move": {"dpos": Field(VECTOR3, required=True), "dyaw": Field(NUMBER), "gripper": Field(NUMBER),
-             "seq": Field(WHOLE_NUMBER)},
-    "pause": {"on": Field(FLAG)},
-    "speed": {"factor": Field(NUMBER, required=True)},
+@functools.cache
+def message_fields(cls: type) -> dict[str, Field]:
+    """The fields of a message (or nested record) dataclass, with their kinds."""
+    hints = typing.get_type_hints(cls)
+    return {
+        f.name: Field(kind_of(hints[f.name]),
+                      f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
+        for f in dataclasses.fields(cls)
+    }
+
+
+class Message:
+    """A typed message; ``type`` is its name on the wire."""
+
+    type: ClassVar[str]
+
+    def to_dict(self) -> dict:
+        """The message as its JSON object: nested records as objects, tuples as lists."""
+        return {"type": self.type, **_json_shaped(dataclasses.asdict(self))}
+
+
+def _json_shaped(value):
+    if isinstance(value, dict):
+        return {k: _json_shaped(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_shaped(v) for v in value]
+    return value
+
+
+# -- engine -> app ----------------------------------------------------------------------------
+
+
+Phase = Literal["starting", "demos", "training", "evaluating", "teaching"]
+StepSource = Literal["agent", "teacher"]  # aia_engine.data.labels.Source, by name
+StepFeedback = Literal["good", "bad", "correction", "idle"]  # aia_engine.data.labels.Feedback
+
+
+@dataclass(frozen=True)
+class Counts:
+    """Feedback so far: positive and negative marks, correction steps, and their ratio."""
+
+    n_pos: int = 0
+    n_neg: int = 0
+    n_cor: int = 0
+    f_cor: float | None = None
+
+
+@dataclass(frozen=True)
+class Hello(Message):
+    """The engine's first message: the session it runs and how it runs it."""
+
+    type: ClassVar[str] = "hello"
+    protocol: int
+    session: str
+    task: str
+    stage_names: tuple[str, ...]
+    max_steps: int
+    method: str
+    teacher: str
+    rounds: int
+    episodes_per_round: int
+    interactive: bool  # the operator at the keyboard teaches
+    paced: bool
+    control_hz: float
+    speed: float
+    deadman_s: float  # how long a motion key's move holds
+    move_step_m: float  # a held motion key's step, and its turn (the keyboard teacher's rates)
+    yaw_step_rad: float
+    scene_camera: bool
+
+
+@dataclass(frozen=True)
+class Status(Message):
+    """Where the session is: its phase's progress, and during an episode its live figures
+    (the episode fields are None between episodes)."""
+
+    type: ClassVar[str] = "status"
+    phase: Phase
+    round: int
+    total: int = 0
+    done: int = 0
+    fraction: float | None = None
+    eta_s: float | None = None  # always None while teaching: the operator's pace decides
+    elapsed_s: float = 0.0
+    paused: bool = False
+    speed: float = 1.0
+    episode: int | None = None
+    step: int | None = None
+    source: StepSource | None = None
+    feedback: StepFeedback | None = None
+    control: Literal["agent", "operator"] | None = None
+    interventions: int | None = None
+    stages: tuple[bool, ...] | None = None
+    success: bool | None = None
+    applied_move: int | None = None  # the seq of the move this step applied
+    gripper: float | None = None  # the commanded grip, so a take-over keeps the agent's
+    episode_counts: Counts | None = None
+    counts: Counts | None = None  # the session's so far
+    alpha: float | None = None
+
+
+@dataclass(frozen=True)
+class Step(Message):
+    type: ClassVar[str] = "step"
+    round: int
+    episode: int
+    step: int
+    source: StepSource
+    feedback: StepFeedback
+
+
+@dataclass(frozen=True)
+class EpisodeSummary:
+    """What the journal keeps of a saved episode (aia_engine.teach.loop.episode_summary)."""
+
+    success: bool
+    length: int
+    stages: tuple[int, ...]
+    interventions: int
+    seed: int = 0
+    n_pos: int = 0
+    n_neg: int = 0
+    n_cor: int = 0
+    f_cor: float | None = None
+
+
+@dataclass(frozen=True)
+class EpisodeDone(Message):
+    type: ClassVar[str] = "episode_done"
+    round: int
+    episode: int
+    summary: EpisodeSummary
+
+
+@dataclass(frozen=True)
+class TrainProgress(Message):
+    type: ClassVar[str] = "train_progress"
+    round: int
+    epoch: int
+    epochs: int
+    loss: float
+    val_loss: float | None = None
+    done: int = 0
+    total: int = 0
+    fraction: float | None = None
+    eta_s: float | None = None
+    elapsed_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class EvalProgress(Message):
+    type: ClassVar[str] = "eval_progress"
+    round: int
+    done: int
+    total: int
+    fraction: float | None = None
+    eta_s: float | None = None
+    elapsed_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class RoundRecord:
+    """A round's figures (aia_engine.teach.report.round_record)."""
+
+    round: int
+    success_rate: float | None
+    stage_rates: tuple[float, ...]
+    stage_names: tuple[str, ...] = ()
+    interval95: tuple[float, ...] = ()
+    eval_episodes: int = 0
+    mean_length: float | None = None
+    counts: Counts = Counts()
+    f_cor: float | None = None
+    alpha: float = 1.0
+    interventions_per_episode: float = 0.0
+    teaching_success: float | None = None
+    train_seconds: float = 0.0
+    eval_seconds: float = 0.0
+
+
+@dataclass(frozen=True)
+class RoundDone(Message):
+    type: ClassVar[str] = "round_done"
+    round: int
+    record: RoundRecord
+
+
+
+
+@dataclass(frozen=True)
+class Log(Message):
+    """A line for the operator; a warning answers a command the engine cannot use, an error a
+    malformed one (or, made by the app's client, a message from the engine it refused)."""
+
+    type: ClassVar[str] = "log"
+    level: Literal["info", "warning", "error"]
+    text: str
+
+
+@dataclass(frozen=True)
+class Error(Message):
+    """The session failed; the engine exits with status 1."""
+
+    type: ClassVar[str] = "error"
+    message: str
+
+
+@dataclass(frozen=True)
+class Finished(Message):
+    type: ClassVar[str] = "finished"
+    session: str
+    complete: bool  # false when stopped early
+    reason: str
+
+
+@dataclass(frozen=True)
+class TaskInfo:
+    description: str
+    stages: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class SettingInfo:
+    """One whole-number session setting as a form shows it (from SessionSpec's schema)."""
+
+    name: str  # the field of session.json
+    label: str
+    option: str  # the command-line option that sets it
+    default: int
+    low: int
+    high: int
+    help: str
+
+
+@dataclass(frozen=True)
+class Catalog(Message):
+    """What a new session can be made of, as the engine knows it: tasks (with their stages),
+    methods and simulated teacher profiles (name -> description), and the session settings."""
+
+    type: ClassVar[str] = "catalog"
+    tasks: dict[str, TaskInfo]
+    methods: dict[str, str]
+    profiles: dict[str, str]
+    settings: tuple[SettingInfo, ...] = ()
+    protocol: int = PROTOCOL_VERSION
+
+    def setting(self, name: str) -> SettingInfo | None:
+        return next((s for s in self.settings if s.name == name), None)
+
+
+ENGINE_MESSAGES: dict[str, type[Message]] = {
+    cls.type: cls for cls in (Hello, Status, Step, EpisodeDone, TrainProgress, EvalProgress,
+                              RoundDone, Log, Error, Finished, Catalog)
 }
+ENGINE_TYPES = frozenset(ENGINE_MESSAGES)
+
+
+# -- app -> engine ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TakeOverCommand(Message):
+    type: ClassVar[str] = "take_over"
+
+
+@dataclass(frozen=True)
+class ReleaseCommand(Message):
+    type: ClassVar[str] = "release"
+
+
+@dataclass(frozen=True)
+class GoodCommand(Message):
+    type: ClassVar[str] = "good"
+
+
+@dataclass(frozen=True)
+class BadCommand(Message):
+    type: ClassVar[str] = "bad"
+
+
+@dataclass(frozen=True)
+class AbortCommand(Message):
+    type: ClassVar[str] = "abort"
+
+
+@dataclass(frozen=True)
+class QuitCommand(Message):
+    type: ClassVar[str] = "quit"
+
+
+@dataclass(frozen=True)
+class MoveCommand(Message):
+    """Latch an end-effector motion (metres and radians per step; gripper >= 0 open, < 0 close);
+    ``seq`` is echoed as ``applied_move`` in the status of the step that applied it."""
+
+    type: ClassVar[str] = "move"
+    dpos: tuple[float, float, float]
+    dyaw: float = 0.0
+    gripper: float = 1.0
+    seq: int = 0
+
+
+@dataclass(frozen=True)
+class PauseCommand(Message):
+    type: ClassVar[str] = "pause"
+    on: bool = True
+
+
+@dataclass(frozen=True)
+class SpeedCommand(Message):
+    type: ClassVar[str] = "speed"
+    factor: float
+
+
+COMMANDS: dict[str, type[Message]] = {
+    cls.type: cls for cls in (TakeOverCommand, ReleaseCommand, GoodCommand, BadCommand,
+                              AbortCommand, QuitCommand, MoveCommand, PauseCommand, SpeedCommand)
+}
+# Each command's fields besides "type"; a command with any other field is refused.
+COMMAND_FIELDS: dict[str, dict[str, Field]] = {kind: message_fields(cls) for kind, cls in COMMANDS.items()}
 COMMAND_TYPES = frozenset(COMMAND_FIELDS)
 
 
@@ -95,7 +472,9 @@ class Frame:
     rgb: bytes  # height * width * 3 bytes
 
 
-def encode_message(message: dict) -> bytes:
+def encode_message(message: Message | dict) -> bytes:
+    if isinstance(message, Message):
+        message = message.to_dict()
     if "type" not in message:
         raise ProtocolError("a message needs a 'type'")
     payload = b"J" + json.dumps(message, separators=(",", ":")).encode()
@@ -135,41 +514,65 @@ def decode_payload(payload: bytes) -> dict | Frame:
     raise ProtocolError(f"unknown message kind {kind!r}")
 
 
-def decode_command(payload: bytes) -> dict:
+def decode_command(payload: bytes) -> Message:
     """An app -> engine command: a JSON object whose type and fields ``COMMAND_FIELDS`` allows."""
     kind = payload[:1]
     if kind != b"J":
         shown = repr(kind.decode("latin-1")) if kind else "none"
         raise ProtocolError(f"a command is a JSON frame (kind 'J'), not kind {shown}")
-    message = decode_json(payload[1:])
-    check_command(message)
-    return message
+    return command_from(decode_json(payload[1:]))
+
+
+def command_from(message) -> Message:
+    """The typed command of the JSON value ``message``; ProtocolError names what makes it none."""
+    return _typed(message, COMMANDS, "command")
 
 
 def check_command(message) -> None:
     """Raise ProtocolError naming what makes ``message`` no command of ``COMMAND_FIELDS``."""
+    command_from(message)
+
+
+def decode_message(message) -> Message:
+    """The typed engine -> app message of the JSON value ``message`` (of ``ENGINE_MESSAGES``);
+    ProtocolError names what makes it none."""
+    return _typed(message, ENGINE_MESSAGES, "message")
+
+
+def _typed(message, known: dict[str, type[Message]], noun: str) -> Message:
     if not isinstance(message, dict):
-        raise ProtocolError(f"a command is a JSON object, not {_json_kind(message)}")
+        raise ProtocolError(f"a {noun} is a JSON object, not {_json_kind(message)}")
     if "type" not in message:
-        raise ProtocolError("a command needs a 'type'")
+        raise ProtocolError(f"a {noun} needs a 'type'")
     kind = message["type"]
     if not isinstance(kind, str):
-        raise ProtocolError(f"a command's 'type' must be a string, not {_json_kind(kind)}")
-    if kind not in COMMAND_FIELDS:
-        commands = ", ".join(sorted(COMMAND_FIELDS))
-        raise ProtocolError(f"unknown command {_brief(kind)}; the commands are {commands}")
-    fields = COMMAND_FIELDS[kind]
-    unknown = [name for name in message if name != "type" and name not in fields]
+        raise ProtocolError(f"a {noun}'s 'type' must be a string, not {_json_kind(kind)}")
+    if kind not in known:
+        raise ProtocolError(f"unknown {noun} {_brief(kind)}; the {noun}s are {', '.join(sorted(known))}")
+    return _build(known[kind], {k: v for k, v in message.items() if k != "type"}, kind, "'type'")
+
+
+def _build(cls: type, values: dict, name: str, besides: str):
+    """``cls`` made of the JSON object ``values``, each field checked against its kind."""
+    fields = message_fields(cls)
+    unknown = [key for key in values if key not in fields]
     if unknown:
-        known = f"its fields are {', '.join(fields)}" if fields else "it takes none besides 'type'"
-        raise ProtocolError(f"{kind} has no field {_brief(unknown[0])}; {known}")
-    for name, field in fields.items():
-        if name not in message:
+        known = f"its fields are {', '.join(fields)}" if fields else f"it takes none besides {besides}"
+        raise ProtocolError(f"{name} has no field {_brief(unknown[0])}; {known}")
+    checked = {}
+    for key, field in fields.items():
+        if key not in values:
             if field.required:
-                raise ProtocolError(f"{kind} needs {name!r}, {field.kind.description}")
-        elif not field.kind.accepts(message[name]):
-            raise ProtocolError(f"{kind}'s {name!r} must be {field.kind.description}, "
-                                f"not {_brief(message[name])}")
+                raise ProtocolError(f"{name} needs {key!r}, {field.kind.description}")
+        elif not field.kind.accepts(values[key]):
+            raise ProtocolError(f"{name}'s {key!r} must be {field.kind.description}, "
+                                f"not {_brief(values[key])}")
+        else:
+            try:
+                checked[key] = field.kind.convert(values[key])
+            except ProtocolError as exc:  # in a nested record: say where
+                raise ProtocolError(f"{name}'s {key!r}: {exc}") from None
+    return cls(**checked)
 
 
 def decode_json(body: bytes):

@@ -49,6 +49,7 @@ an ``error``), 2 bad usage.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import socket
 import stat
@@ -65,13 +66,40 @@ from aia_engine.errors import AiaError
 from aia_engine.protocol import (
     MAX_COMMAND,
     PROTOCOL_VERSION,
+    AbortCommand,
+    BadCommand,
+    Catalog,
+    Counts,
+    EpisodeDone,
+    EpisodeSummary,
+    Error,
+    EvalProgress,
+    Finished,
     Frame,
+    GoodCommand,
+    Hello,
+    Log,
+    Message,
     MessageReader,
     MessageWriter,
+    MoveCommand,
+    PauseCommand,
     ProtocolError,
+    QuitCommand,
+    ReleaseCommand,
+    RoundDone,
+    RoundRecord,
+    SettingInfo,
+    SpeedCommand,
+    Status,
+    Step,
     StreamError,
+    TakeOverCommand,
+    TaskInfo,
+    TrainProgress,
     decode_command,
     is_finite_number,
+    record_of,
 )
 from aia_engine.teach.events import Abort, Bad, Good, Move, Release, TakeOver
 from aia_engine.teach.progress import PhaseClock
@@ -246,13 +274,12 @@ class Engine:
         run_session(self.session, teacher, self._progress(), scene_camera=self.scene_camera)
 
     def _finished(self, complete: bool, reason: str) -> int:
-        self.writer.send({"type": "finished", "session": str(self.session.path),
-                          "complete": complete, "reason": reason})
+        self.writer.send(Finished(session=str(self.session.path), complete=complete, reason=reason))
         return 0
 
     def _fail(self, message: str) -> int:
         _log_line(f"error: {message}")
-        self.writer.send({"type": "error", "message": message})
+        self.writer.send(Error(message=message))
         return 1
 
     def _teacher(self, session):
@@ -268,19 +295,19 @@ class Engine:
 
     def _hello(self, session) -> None:
         from aia_engine.tasks.registry import task_class
-        from aia_engine.teach.keyboard import DEADMAN_S
+        from aia_engine.teach.keyboard import DEADMAN_S, KEY_STEP_M, KEY_YAW_STEP_RAD
 
         spec = session.spec
         task = task_class(spec.task)
         _log_line(f"session {session.path}: {spec.task}, {spec.method}, teacher {spec.teacher}")
-        self.writer.send({
-            "type": "hello", "protocol": PROTOCOL_VERSION, "session": str(session.path),
-            "task": spec.task, "stage_names": list(task.stage_names), "max_steps": task.max_steps,
-            "method": spec.method, "teacher": spec.teacher, "rounds": spec.rounds,
-            "episodes_per_round": spec.episodes_per_round, "interactive": spec.teacher == KEYBOARD,
-            "paced": self.pace, "control_hz": self.control_hz, "speed": self.speed,
-            "deadman_s": DEADMAN_S, "scene_camera": self.scene_camera,
-        })
+        self.writer.send(Hello(
+            protocol=PROTOCOL_VERSION, session=str(session.path), task=spec.task,
+            stage_names=tuple(task.stage_names), max_steps=task.max_steps, method=spec.method,
+            teacher=spec.teacher, rounds=spec.rounds, episodes_per_round=spec.episodes_per_round,
+            interactive=spec.teacher == KEYBOARD, paced=self.pace, control_hz=self.control_hz,
+            speed=self.speed, deadman_s=DEADMAN_S, move_step_m=KEY_STEP_M,
+            yaw_step_rad=KEY_YAW_STEP_RAD, scene_camera=self.scene_camera,
+        ))
 
     def _progress(self):
         from aia_engine.teach.loop import Progress
@@ -296,7 +323,7 @@ class Engine:
 
     def _on_message(self, text: str) -> None:
         _log_line(text)
-        self.writer.send({"type": "log", "level": "info", "text": text})
+        self.writer.send(Log(level="info", text=text))
         self._check_stop()
 
     def _on_phase(self, name: str, round_: int, total: int) -> None:
@@ -323,8 +350,8 @@ class Engine:
             self._reply("warning", refused_mark_text(record.refused_mark))
         self.episode.add(record, applied)
         episode, step = self.episode, self.episode.last_step
-        self.writer.send({"type": "step", "round": episode.round, "episode": episode.index,
-                          **{k: step[k] for k in ("step", "source", "feedback")}})
+        self.writer.send(Step(round=episode.round, episode=episode.index,
+                              **{k: step[k] for k in ("step", "source", "feedback")}))
         self._send_status()
         obs = record.result.observation
         self._send_frame("wrist", obs.rgb, record.step)
@@ -333,8 +360,8 @@ class Engine:
         self._between_steps()
 
     def _on_episode_done(self, round_: int, index: int, summary: dict) -> None:
-        self.writer.send({"type": "episode_done", "round": round_, "episode": index,
-                          "summary": summary})
+        self.writer.send(EpisodeDone(round=round_, episode=index,
+                                     summary=record_of(EpisodeSummary).convert(summary)))
         self.episode = None
         self.clock.report(index + 1)
         self._check_stop()
@@ -344,21 +371,21 @@ class Engine:
     def _on_epoch(self, round_: int, epoch: int, loss: float, val: float | None) -> None:
         fields = self.clock.report(epoch)
         self._send_status()
-        self.writer.send({"type": "train_progress", "round": round_, "epoch": epoch,
-                          "epochs": self.phase["total"], "loss": loss, "val_loss": val, **fields})
+        self.writer.send(TrainProgress(round=round_, epoch=epoch, epochs=self.phase["total"],
+                                       loss=loss, val_loss=val, **fields))
         self._check_stop()
 
     def _on_eval(self, round_: int, done: int) -> None:
         fields = self.clock.report(done)
         self._send_status()
-        self.writer.send({"type": "eval_progress", "round": round_, **fields})
+        self.writer.send(EvalProgress(round=round_, **fields))
         self._check_stop()
 
     def _on_round(self, round_: int, summary: dict) -> None:
         from aia_engine.teach.report import round_record
 
-        self.writer.send({"type": "round_done", "round": round_,
-                          "record": round_record(self.session, round_)})
+        record = record_of(RoundRecord).convert(round_record(self.session, round_))
+        self.writer.send(RoundDone(round=round_, record=record))
         self._check_stop()
 
     def _send_status(self) -> None:
@@ -366,11 +393,11 @@ class Engine:
         if self.phase["phase"] == "teaching":
             progress["eta_s"] = None  # the operator's pace, not a rate, decides
         with self.cond:
-            status = {"type": "status", **self.phase, **progress, "paused": self.paused, "speed": self.speed}
+            status = {**self.phase, **progress, "paused": self.paused, "speed": self.speed}
         episode = self.episode  # the session thread may end it meanwhile
         if episode is not None:
             status.update(episode.status())
-        self.writer.send(status)
+        self.writer.send(Status(**status))
 
     def _send_frame(self, camera: str, rgb, step: int) -> None:
         height, width = rgb.shape[:2]
@@ -443,28 +470,27 @@ class Engine:
             self._reply("error", f"a command failed: {type(exc).__name__}: {exc}")
 
     def _reply(self, level: str, text: str) -> None:
-        self.writer.send({"type": "log", "level": level, "text": text})
+        self.writer.send(Log(level=level, text=text))
 
-    def handle(self, message: dict) -> None:
+    def handle(self, command: Message) -> None:
         """Carry out a command that ``decode_command`` accepted."""
-        kind = message["type"]
-        if kind == "quit":
+        if isinstance(command, QuitCommand):
             self.stop("the app asked to quit")
-        elif kind == "pause":
+        elif isinstance(command, PauseCommand):
             with self.cond:
-                self.paused = message.get("on", True)
+                self.paused = command.on
                 self.cond.notify_all()
             self._send_status()
-        elif kind == "speed":
-            speed = _check_speed(message["factor"])
+        elif isinstance(command, SpeedCommand):
+            speed = _check_speed(command.factor)
             with self.cond:
                 self.speed = speed
                 self.cond.notify_all()
             self._send_status()
         else:
             if self.operator is None:
-                raise CommandError(f"{kind} ignored: this session's teacher is scripted")
-            self.operator.push_command(message)
+                raise CommandError(f"{command.type} ignored: this session's teacher is scripted")
+            self.operator.push_command(command)
 
     def stop(self, reason: str) -> None:
         with self.cond:
@@ -490,7 +516,8 @@ def _check_speed(value) -> float:
 
 
 SIMPLE_COMMANDS = {
-    "take_over": TakeOver, "release": Release, "good": Good, "bad": Bad, "abort": Abort,
+    TakeOverCommand: TakeOver, ReleaseCommand: Release, GoodCommand: Good, BadCommand: Bad,
+    AbortCommand: Abort,
 }
 
 
@@ -519,10 +546,12 @@ class KeyboardOperator:
         self.steps = 0
         self.move_in_step: int | None = None
 
-    def push_command(self, message: dict) -> None:
+    def push_command(self, command: Message) -> None:
         """Thread-safe: called by the engine's command reader."""
-        kind = message["type"]
-        self.keyboard.push(_numbered_move(message) if kind == "move" else SIMPLE_COMMANDS[kind]())
+        if isinstance(command, MoveCommand):
+            self.keyboard.push(NumberedMove(command.dpos, command.dyaw, command.gripper, command.seq))
+        else:
+            self.keyboard.push(SIMPLE_COMMANDS[type(command)]())
 
     def reset(self, env, seed: int) -> None:
         while not self.keyboard.inbox.empty():
@@ -544,13 +573,6 @@ class KeyboardOperator:
         from aia_engine.data.labels import Feedback
 
         return self.move_in_step if record.feedback == Feedback.CORRECTION else None
-
-
-def _numbered_move(message: dict) -> NumberedMove:
-    """A move command whose fields ``decode_command`` checked."""
-    dpos, dyaw, gripper = message["dpos"], message.get("dyaw", 0.0), message.get("gripper", 1.0)
-    seq = message.get("seq", 0)
-    return NumberedMove(tuple(float(v) for v in dpos), float(dyaw), float(gripper), seq)
 
 
 class EpisodeView:
@@ -596,8 +618,8 @@ class EpisodeView:
         total = self.base + FeedbackCounts(*self.counts)
         return {
             "episode": self.index, **self.last_step,
-            "episode_counts": dict(zip(("n_pos", "n_neg", "n_cor"), self.counts)),
-            "counts": total.as_dict(), "alpha": alpha_for(self.method, total, self.demo_steps),
+            "episode_counts": Counts(*self.counts),
+            "counts": Counts(**total.as_dict()), "alpha": alpha_for(self.method, total, self.demo_steps),
         }
 
 
@@ -621,7 +643,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m aia_engine.server", description="run one teaching session for one app"
     )
-    parser.add_argument("--socket", required=True, help="Unix socket path, in a 0700 directory")
+    parser.add_argument("--socket", help="Unix socket path, in a 0700 directory")
+    parser.add_argument("--catalog", action="store_true",
+                        help="print the catalog (tasks, methods, teacher profiles, session settings) "
+                             "as one JSON line and exit")
     parser.add_argument("--resume", metavar="SESSION", type=existing_dir, help="continue this session directory")
     add_spec_options(parser, overrides={"teacher": {"default": NewSession.teacher}})
     parser.add_argument("--session", type=output_dir,
@@ -639,9 +664,42 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def spec_settings() -> tuple[SettingInfo, ...]:
+    """SessionSpec's whole-number settings, as the catalog describes them to a form."""
+    from aia_engine.cli.common import spec_option
+    from aia_engine.data.session import spec_fields
+
+    return tuple(
+        SettingInfo(name=f.name, label=f.metadata["label"], option=spec_option(f.name), default=f.default,
+                    low=f.metadata["range"][0], high=f.metadata["range"][1], help=f.metadata["help"])
+        for f in spec_fields() if "range" in f.metadata
+    )
+
+
+def catalog() -> Catalog:
+    """The tasks (with their stages), methods, teacher profiles and session settings."""
+    from aia_engine.tasks.registry import task_class, task_names
+    from aia_engine.teach.methods import methods
+    from aia_engine.teach.simulated import PROFILES
+
+    settings = spec_settings()
+    return Catalog(
+        tasks={n: TaskInfo(task_class(n).description, tuple(task_class(n).stage_names)) for n in task_names()},
+        methods={n: m.description for n, m in methods().items()},
+        profiles={n: p.description for n, p in PROFILES.items()},
+        settings=settings,
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.catalog:
+        # One line on stdout, last: the simulator may print a banner before it.
+        print(json.dumps(catalog().to_dict(), separators=(",", ":")), flush=True)
+        return 0
+    if not args.socket:
+        parser.error("the engine needs --socket PATH (or --catalog)")
     new = None
     if args.resume:
         given = [f"--{name}" for name in ("task", "method") if getattr(args, name)]

@@ -3,8 +3,11 @@
 ``EngineClient`` spawns the engine as its own OS process (``python -m aia_engine.server``, never
 a fork of the threaded UI), connects to its socket in a private 0700 directory and reads in a
 thread: the newest frame per camera waits in a slot (latest wins, never a backlog), every other
-message waits in order in a queue. Commands go out at once, under a lock, from any thread, and
-are never dropped; once the engine is gone, sending raises ``EngineError``.
+message waits in order in a queue, typed (``aia_engine.protocol``): a message the protocol does
+not know, or one whose fields are wrong, is refused and an error ``Log`` saying so takes its place,
+and a hello of another protocol version is answered with an ``Error``. Commands go out at once,
+under a lock, from any thread, and are never dropped; once the engine is gone, sending raises
+``EngineError``.
 """
 
 from __future__ import annotations
@@ -24,13 +27,31 @@ import weakref
 from pathlib import Path
 
 from aia_engine.protocol import (
-    COMMAND_TYPES,
+    COMMANDS,
+    PROTOCOL_VERSION,
+    AbortCommand,
+    BadCommand,
+    Error,
     Frame,
+    GoodCommand,
+    Hello,
+    Log,
+    Message,
     MessageReader,
+    MoveCommand,
+    PauseCommand,
     ProtocolError,
+    QuitCommand,
+    ReleaseCommand,
+    SpeedCommand,
+    Status,
+    StreamError,
+    TakeOverCommand,
+    decode_message,
     encode_message,
 )
 
+ENGINE = [sys.executable, "-m", "aia_engine.server"]  # the engine process's command
 CONNECT_TIMEOUT_S = 30.0
 CLOSE_TIMEOUT_S = 10.0
 STDERR_LINES = 200
@@ -55,14 +76,15 @@ def engine_arguments(options: dict) -> list[str]:
 class EngineClient:
     """A running engine and the connection to it."""
 
-    def __init__(self, arguments: list[str], connect_timeout: float = CONNECT_TIMEOUT_S) -> None:
+    def __init__(self, arguments: list[str], connect_timeout: float = CONNECT_TIMEOUT_S,
+                 engine: list[str] = ENGINE) -> None:
         self.socket_dir = Path(tempfile.mkdtemp(prefix="aia-engine-"))
         os.chmod(self.socket_dir, 0o700)
         # Removed on close, or at exit if the app never closes.
         self._cleanup = weakref.finalize(self, shutil.rmtree, self.socket_dir, ignore_errors=True)
         self.socket_path = self.socket_dir / "engine.sock"
-        self.hello: dict | None = None
-        self._messages: queue.SimpleQueue[dict] = queue.SimpleQueue()
+        self.hello: Hello | None = None
+        self._messages: queue.SimpleQueue[Message] = queue.SimpleQueue()
         self._frames: dict[str, Frame] = {}
         self._lock = threading.Lock()
         self._send_lock = threading.Lock()
@@ -71,7 +93,7 @@ class EngineClient:
         self._latencies: collections.deque[float] = collections.deque(maxlen=1000)
         self._stderr: collections.deque[str] = collections.deque(maxlen=STDERR_LINES)
         self._sock: socket.socket | None = None
-        command = [sys.executable, "-m", "aia_engine.server", "--socket", str(self.socket_path)]
+        command = [*engine, "--socket", str(self.socket_path)]
         self.process = subprocess.Popen(
             [*command, *arguments],
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -103,11 +125,11 @@ class EngineClient:
 
     # -- commands --------------------------------------------------------------------------
 
-    def send(self, message: dict) -> None:
-        if message.get("type") not in COMMAND_TYPES:
-            valid = ", ".join(sorted(COMMAND_TYPES))
-            raise ValueError(f"not a command: {message.get('type')!r}; commands: {valid}")
-        data = encode_message(message)
+    def send(self, command: Message) -> None:
+        if type(command) not in COMMANDS.values():
+            valid = ", ".join(sorted(COMMANDS))
+            raise ValueError(f"not a command: {command!r}; commands: {valid}")
+        data = encode_message(command)
         with self._send_lock:
             try:
                 self._sock.sendall(data)
@@ -115,39 +137,38 @@ class EngineClient:
                 raise EngineError(f"the engine is gone ({exc}){self._last_words()}") from None
 
     def take_over(self) -> None:
-        self.send({"type": "take_over"})
+        self.send(TakeOverCommand())
 
     def release(self) -> None:
-        self.send({"type": "release"})
+        self.send(ReleaseCommand())
 
     def move(self, dpos, dyaw: float = 0.0, gripper: float = 1.0) -> int:
         """Latch an end-effector motion (metres and radians per step; gripper >= 0 open, < 0 close);
         returns the move's number, which the status of the step that applies it echoes."""
         seq = next(self._moves)
-        message = {"type": "move", "dpos": [float(v) for v in dpos], "dyaw": float(dyaw),
-                   "gripper": float(gripper), "seq": seq}
+        command = MoveCommand(tuple(float(v) for v in dpos), float(dyaw), float(gripper), seq)
         with self._lock:
             self._moves_sent[seq] = time.monotonic()
-        self.send(message)
+        self.send(command)
         return seq
 
     def good(self) -> None:
-        self.send({"type": "good"})
+        self.send(GoodCommand())
 
     def bad(self) -> None:
-        self.send({"type": "bad"})
+        self.send(BadCommand())
 
     def abort(self) -> None:
-        self.send({"type": "abort"})
+        self.send(AbortCommand())
 
     def pause(self, on: bool) -> None:
-        self.send({"type": "pause", "on": bool(on)})
+        self.send(PauseCommand(bool(on)))
 
     def speed(self, factor: float) -> None:
-        self.send({"type": "speed", "factor": float(factor)})
+        self.send(SpeedCommand(float(factor)))
 
     def quit(self) -> None:
-        self.send({"type": "quit"})
+        self.send(QuitCommand())
 
     # -- what came in ----------------------------------------------------------------------
 
@@ -156,7 +177,7 @@ class EngineClient:
         with self._lock:
             return self._frames.pop(camera, None)
 
-    def drain(self) -> list[dict]:
+    def drain(self) -> list[Message]:
         """The ordered messages received since the last call (or ``next_message``)."""
         out = []
         while True:
@@ -165,7 +186,7 @@ class EngineClient:
             except queue.Empty:
                 return out
 
-    def next_message(self, timeout: float | None = None) -> dict | None:
+    def next_message(self, timeout: float | None = None) -> Message | None:
         """Wait for the next ordered message; None after ``timeout`` seconds without one."""
         try:
             return self._messages.get(timeout=timeout)
@@ -242,18 +263,27 @@ class EngineClient:
         while True:
             try:
                 item = reader.read()
-            except (EOFError, OSError, ProtocolError):
+                received = time.monotonic()
+                if isinstance(item, Frame):
+                    with self._lock:
+                        self._frames[item.camera] = item
+                    continue
+                message = decode_message(item)
+            except (EOFError, OSError, StreamError):
                 return
-            received = time.monotonic()
-            if isinstance(item, Frame):
-                with self._lock:
-                    self._frames[item.camera] = item
+            except ProtocolError as exc:  # this message refused; the next one is read as usual
+                self._messages.put(Log(level="error", text=f"refused a message from the engine: {exc}"))
                 continue
-            if item["type"] == "hello":
-                self.hello = item
-            elif item["type"] == "status" and item.get("applied_move") is not None:
-                self._note_applied(item["applied_move"], received)
-            self._messages.put(item)
+            if isinstance(message, Hello):
+                self.hello = message
+                if message.protocol != PROTOCOL_VERSION:
+                    self._messages.put(Error(
+                        f"the engine speaks protocol {message.protocol}, this app {PROTOCOL_VERSION}: "
+                        "the app and the engine come from different installs; reinstall aia-studio"))
+                    return
+            elif isinstance(message, Status) and message.applied_move is not None:
+                self._note_applied(message.applied_move, received)
+            self._messages.put(message)
 
     def _note_applied(self, seq: int, received: float) -> None:
         with self._lock:

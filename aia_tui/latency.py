@@ -15,6 +15,8 @@ import tempfile
 import time
 from collections.abc import Callable
 
+from aia_engine.protocol import Message, Status
+
 GOAL_MS = 100.0
 PRESS_TIMEOUT_S = 1.0
 
@@ -40,17 +42,17 @@ def measure_key_latency(
         watch = _Watch(client)
         try:
             say("starting a keyboard session (one demonstration, one update)")
-            watch.until(lambda m: m["type"] == "status" and "step" in m, timeout=300)
-            say(f"measuring {presses} presses at {client.hello['control_hz'] * speed:g} Hz")
+            watch.until(lambda m: m.type == "status" and m.step is not None, timeout=300)
+            say(f"measuring {presses} presses at {client.hello.control_hz * speed:g} Hz")
             unapplied = 0
             while len(client.move_latencies) < presses:
-                if watch.last.get("control") != "operator":
+                if watch.last.control != "operator":
                     client.take_over()
-                    watch.until(lambda m: m["type"] == "status" and m.get("control") == "operator")
+                    watch.until(lambda m: m.type == "status" and m.control == "operator")
                 time.sleep(rng.uniform(0.0, 0.1))  # a random phase against the control ticks
                 seq = client.move((0.0, 0.005 * rng.choice((-1, 1)), 0.0), 0.0, 1.0)
                 try:
-                    watch.until(lambda m: m["type"] == "status" and m.get("applied_move") == seq,
+                    watch.until(lambda m: m.type == "status" and m.applied_move == seq,
                                 timeout=PRESS_TIMEOUT_S)
                 except TimeoutError:
                     unapplied += 1  # the episode ended under the press
@@ -64,7 +66,7 @@ def measure_key_latency(
         "task": task,
         "presses": len(latencies_ms),
         "unapplied": unapplied,
-        "control_hz": hello["control_hz"] * speed,
+        "control_hz": hello.control_hz * speed,
         "engine_step_hz": watch.step_rate(),
         "median_ms": statistics.median(latencies_ms),
         "p90_ms": latencies_ms[int(0.9 * (len(latencies_ms) - 1))],
@@ -80,10 +82,10 @@ class _Watch:
 
     def __init__(self, client) -> None:
         self.client = client
-        self.last: dict = {}
+        self.last: Status | None = None
         self.step_times: list[tuple[int, int, float]] = []  # (episode, step, arrival)
 
-    def until(self, predicate, timeout: float = 30.0) -> dict:
+    def until(self, predicate, timeout: float = 30.0) -> Message:
         deadline = time.monotonic() + timeout
         while (left := deadline - time.monotonic()) > 0:
             message = self.client.next_message(min(left, 0.1))
@@ -91,11 +93,11 @@ class _Watch:
                 if not self.client.alive:
                     raise RuntimeError(f"the engine died:\n{self.client.stderr_tail()}")
                 continue
-            if message["type"] == "error":
-                raise RuntimeError(f"the engine failed: {message['message']}")
-            if message["type"] == "status" and "step" in message:
+            if message.type == "error":
+                raise RuntimeError(f"the engine failed: {message.message}")
+            if message.type == "status" and message.step is not None:
                 self.last = message
-                self.step_times.append((message["episode"], message["step"], time.monotonic()))
+                self.step_times.append((message.episode, message.step, time.monotonic()))
             if predicate(message):
                 return message
         raise TimeoutError

@@ -86,27 +86,27 @@ class Talk:
                 assert self.client.alive, f"the engine exited before {what}:\n{self.client.stderr_tail()}"
                 continue
             self.messages.append(message)
-            assert message["type"] != "error", message
+            assert message.type != "error", message
             if predicate(message):
                 return message
         raise AssertionError(f"no {what} within {DEADLINE_S:.0f} s; "
                              f"the engine said:\n{self.client.stderr_tail()}")
 
     def refusal(self) -> str:
-        reply = self.until(lambda m: m["type"] == "log" and m["level"] == "error", "an error reply")
-        return reply["text"]
+        reply = self.until(lambda m: m.type == "log" and m.level == "error", "an error reply")
+        return reply.text
 
     def paused(self, on: bool) -> None:
-        self.until(lambda m: m["type"] == "status" and m["paused"] is on, f"status paused={on}")
+        self.until(lambda m: m.type == "status" and m.paused is on, f"status paused={on}")
 
 
 def start(tmp_path) -> tuple[EngineClient, Talk, str]:
     """An engine held by a pause at the first step of teaching, with round 0 saved."""
     client = EngineClient.start_new(**SESSION, sessions_dir=str(tmp_path))
     talk = Talk(client)
-    session = talk.until(lambda m: m["type"] == "hello", "hello")["session"]
+    session = talk.until(lambda m: m.type == "hello", "hello").session
     client.pause(True)
-    talk.until(lambda m: m["type"] == "status" and m["phase"] == "teaching" and "step" in m,
+    talk.until(lambda m: m.type == "status" and m.phase == "teaching" and m.step is not None,
                "the first teaching step")
     return client, talk, session
 
@@ -153,8 +153,8 @@ def test_every_malformed_frame_and_a_flood_of_them_get_error_replies_and_pause_a
         sender.join(DEADLINE_S)
 
         client.quit()
-        finished = talk.until(lambda m: m["type"] == "finished", "finished")
-        assert not finished["complete"] and finished["reason"] == "the app asked to quit"
+        finished = talk.until(lambda m: m.type == "finished", "finished")
+        assert not finished.complete and finished.reason == "the app asked to quit"
         assert wait_for_exit(client) == 0
     finally:
         client.close()
@@ -185,8 +185,8 @@ def test_bytes_that_are_not_frames_get_an_error_reply_and_stop_the_engine_safely
         with contextlib.suppress(BrokenPipeError, ConnectionResetError):  # it may hang up first
             client._sock.sendall(b'{"type": "quit"' + b" " * 1_000_000)  # a huge line, no newline
         assert "cannot be read as frames" in talk.refusal()
-        finished = talk.until(lambda m: m["type"] == "finished", "finished")
-        assert not finished["complete"] and "not frames of the protocol" in finished["reason"]
+        finished = talk.until(lambda m: m.type == "finished", "finished")
+        assert not finished.complete and "not frames of the protocol" in finished.reason
         assert wait_for_exit(client) == 0
     finally:
         client.close()

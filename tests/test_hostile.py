@@ -16,12 +16,11 @@ import pytest
 from aia_engine.cli import main
 from aia_engine.data.export import FORMATS
 from aia_tui.app import AiaApp
-from aia_tui.catalog import Catalog
 from aia_tui.components.review import ReviewScreen
 from aia_tui.components.teach import TeachScreen
 
 sys.path.insert(0, str(Path(__file__).parent))
-from tui_fakes import FakeClient, make_session  # noqa: E402
+from tui_fakes import FakeClient, fake_catalog, make_session  # noqa: E402
 
 TITLE = "\x1b]0;pwned\x07"  # sets the terminal's title; an unended one swallows what follows
 CLEAR = "\x1b[2J"  # clears the screen
@@ -124,8 +123,8 @@ async def until(pilot, condition, timeout: float = 5.0) -> None:
     await pilot.pause(0.1)
 
 
-CATALOG = Catalog(tasks={"pick_and_lift": {"description": TASK, "stages": [TASK, CLICK]}},
-                  methods={"aia": RICH}, profiles={"typical": TEACHER})
+CATALOG = fake_catalog(tasks={"pick_and_lift": (TASK, [TASK, CLICK])}, methods={"aia": RICH},
+                       profiles={"typical": TEACHER})
 
 
 def notifications(app) -> list[str]:
@@ -187,9 +186,8 @@ def test_the_teach_screen_shows_hostile_engine_text_literally(tmp_path):
             await until(pilot, lambda: FakeClient.instances and isinstance(app.screen, TeachScreen)
                         and app.screen.client is not None)
             client = FakeClient.instances[-1]
-            client.emit(type="hello", session=str(session), task=TASK, method=RICH, teacher=TEACHER,
-                        stage_names=[TASK, CLICK], max_steps=40, rounds=1, episodes_per_round=1,
-                        interactive=False, speed=1.0, scene_camera=True)
+            client.hello(session=str(session), task=TASK, method=RICH, teacher=TEACHER,
+                         stage_names=[TASK, CLICK], rounds=1, episodes_per_round=1, interactive=False)
             client.emit(type="log", level="warning", text=f"{CLICK} said {TITLE}")
             await pilot.pause(0.5)
             live = screen_text(app) + "\n".join(notifications(app))

@@ -55,55 +55,55 @@ TINY = dict(task="push_button", method="ceil", rounds=1, episodes_per_round=1, d
 def test_every_long_phase_streams_a_count_a_total_and_an_eta(tmp_path):
     with EngineClient.start_new(**TINY, teacher="typical", sessions_dir=str(tmp_path)) as client:
         rec = Recorder(client)
-        finished = rec.until(lambda m: m["type"] == "finished")
-    assert finished["complete"]
-    demos = [m for m in rec.of_type("status") if m["phase"] == "demos"]
+        finished = rec.until(lambda m: m.type == "finished")
+    assert finished.complete
+    demos = [m for m in rec.of_type("status") if m.phase == "demos"]
     # The bar moves with the count: 0/3, 1/3, 2/3, 3/3 (not 0% while the text counts).
-    assert [m["done"] for m in demos][-4:] == [0, 1, 2, 3]
-    assert [m["fraction"] for m in demos][-4:] == [0.0, 0.3333, 0.6667, 1.0]
-    assert all(m["total"] == 3 for m in demos)
-    assert demos[-4]["eta_s"] is None and all(isinstance(m["eta_s"], float) for m in demos[-3:])
-    assert demos[-1]["eta_s"] == 0.0
+    assert [m.done for m in demos][-4:] == [0, 1, 2, 3]
+    assert [m.fraction for m in demos][-4:] == [0.0, 0.3333, 0.6667, 1.0]
+    assert all(m.total == 3 for m in demos)
+    assert demos[-4].eta_s is None and all(isinstance(m.eta_s, float) for m in demos[-3:])
+    assert demos[-1].eta_s == 0.0
     for kind, count in (("train_progress", "epoch"), ("eval_progress", "done")):
         for r in (0, 1):
-            messages = [m for m in rec.of_type(kind) if m["round"] == r]
-            assert [m["done"] for m in messages] == [m[count] for m in messages]
-            assert messages and messages[-1]["done"] == messages[-1]["total"] and messages[-1]["fraction"] == 1.0
-            assert all(isinstance(m["eta_s"], float) and m["eta_s"] >= 0 for m in messages)
-            assert messages[-1]["eta_s"] == 0.0
-    assert [m["total"] for m in rec.of_type("train_progress")] == [m["epochs"] for m in rec.of_type("train_progress")]
+            messages = [m for m in rec.of_type(kind) if m.round == r]
+            assert [m.done for m in messages] == [getattr(m, count) for m in messages]
+            assert messages and messages[-1].done == messages[-1].total and messages[-1].fraction == 1.0
+            assert all(isinstance(m.eta_s, float) and m.eta_s >= 0 for m in messages)
+            assert messages[-1].eta_s == 0.0
+    assert [m.total for m in rec.of_type("train_progress")] == [m.epochs for m in rec.of_type("train_progress")]
     # Each one follows its status (an app's status view must not paint over the epoch's detail).
     for i, m in enumerate(rec.messages):
-        if m["type"] in ("train_progress", "eval_progress"):
+        if m.type in ("train_progress", "eval_progress"):
             before = rec.messages[i - 1]
-            assert before["type"] == "status" and before["done"] == m["done"], (before, m)
-    training = [m for m in rec.of_type("status") if m["phase"] == "training" and m["round"] == 0]
-    assert [m["done"] for m in training] == [0, 1, 2]  # the status follows it too
-    teaching = [m for m in rec.of_type("status") if m["phase"] == "teaching"]
-    assert teaching and all(m["eta_s"] is None and m["total"] == 1 for m in teaching)
+            assert before.type == "status" and before.done == m.done, (before, m)
+    training = [m for m in rec.of_type("status") if m.phase == "training" and m.round == 0]
+    assert [m.done for m in training] == [0, 1, 2]  # the status follows it too
+    teaching = [m for m in rec.of_type("status") if m.phase == "teaching"]
+    assert teaching and all(m.eta_s is None and m.total == 1 for m in teaching)
 
 
 def test_a_mark_while_the_operator_is_in_control_is_refused_aloud(tmp_path):
     with EngineClient.start_new(**{**TINY, "demos": 1}, teacher="keyboard", sessions_dir=str(tmp_path)) as client:
         rec = Recorder(client)
-        rec.until(lambda m: m["type"] == "status" and m.get("phase") == "teaching" and "step" in m)
+        rec.until(lambda m: m.type == "status" and m.phase == "teaching" and m.step is not None)
         client.take_over()
         rec.status(control="operator")
         client.bad()
-        warning = rec.until(lambda m: m["type"] == "log" and m["level"] == "warning")
-        assert "bad mark not recorded" in warning["text"] and "robot's own steps" in warning["text"]
+        warning = rec.until(lambda m: m.type == "log" and m.level == "warning")
+        assert "bad mark not recorded" in warning.text and "robot's own steps" in warning.text
         client.good()
-        warning = rec.until(lambda m: m["type"] == "log" and m["level"] == "warning")
-        assert warning["text"].startswith("good mark not recorded")
+        warning = rec.until(lambda m: m.type == "log" and m.level == "warning")
+        assert warning.text.startswith("good mark not recorded")
         client.release()
         rec.status(control="agent")
         client.bad()
         rec.status(feedback="bad")  # a mark on the robot's step is taken, silently
         client.abort()
-        rec.until(lambda m: m["type"] == "episode_done")
+        rec.until(lambda m: m.type == "episode_done")
         client.quit()
-        rec.until(lambda m: m["type"] == "finished")
-    warnings = [m["text"] for m in rec.of_type("log") if m["level"] == "warning"]
+        rec.until(lambda m: m.type == "finished")
+    warnings = [m.text for m in rec.of_type("log") if m.level == "warning"]
     assert len(warnings) == 2
     episode = load_episode(tmp_path / os.listdir(tmp_path)[0] / "episodes" / "r01_e00000.npz", frames=False)
     assert list(episode.feedback[episode.source == Source.AGENT]).count(Feedback.BAD) == 1

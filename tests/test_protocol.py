@@ -8,6 +8,16 @@ import pytest
 
 from aia_engine.protocol import (
     COMMAND_FIELDS,
+    COMMANDS,
+    ENGINE_MESSAGES,
+    PROTOCOL_VERSION,
+    Counts,
+    Hello,
+    MoveCommand,
+    PauseCommand,
+    RoundDone,
+    Status,
+    decode_message,
     MAX_DEPTH,
     MAX_INT_DIGITS,
     Frame,
@@ -152,7 +162,63 @@ def test_every_command_the_app_sends_is_accepted():
                  {"type": "speed", "factor": 0.5}]
     assert {c["type"] for c in commands} == set(COMMAND_FIELDS)
     for command in commands:
-        assert decode_command(encode_message(command)[4:]) == command
+        typed = decode_command(encode_message(command)[4:])
+        assert isinstance(typed, COMMANDS[command["type"]])
+        assert decode_command(encode_message(typed)[4:]) == typed
+    assert decode_command(encode_message(commands[7])[4:]) == MoveCommand((0.0, 0.0, 1.0))
+    assert decode_command(encode_message(commands[9])[4:]) == PauseCommand(on=True)
+
+
+HELLO = dict(type="hello", protocol=PROTOCOL_VERSION, session="/s", task="push_button",
+             stage_names=["correct trajectory", "press"], max_steps=120, method="aia", teacher="keyboard",
+             rounds=2, episodes_per_round=3, interactive=True, paced=True, control_hz=20, speed=1.0,
+             deadman_s=0.25, move_step_m=0.009, yaw_step_rad=0.036, scene_camera=True)
+
+
+def test_engine_messages_decode_typed_and_round_trip():
+    hello = decode_message(HELLO)
+    assert isinstance(hello, Hello) and hello.stage_names == ("correct trajectory", "press")
+    assert hello.control_hz == 20.0 and isinstance(hello.control_hz, float)
+    status = decode_message({"type": "status", "phase": "teaching", "round": 1, "step": 4, "stages": [True, False],
+                             "counts": {"n_pos": 3, "n_neg": 1, "n_cor": 2, "f_cor": 0.5}})
+    assert isinstance(status, Status) and status.counts == Counts(3, 1, 2, 0.5) and status.episode is None
+    done = decode_message({"type": "round_done", "round": 1,
+                           "record": {"round": 1, "success_rate": 0.5, "stage_rates": [1, 0.5]}})
+    assert isinstance(done, RoundDone) and done.record.stage_rates == (1.0, 0.5)
+    for message in (hello, status, done):
+        assert decode_payload(encode_message(message)[4:]) == message.to_dict()
+        assert decode_message(decode_payload(encode_message(message)[4:])) == message
+    assert set(ENGINE_MESSAGES) == {"hello", "status", "step", "episode_done", "train_progress", "eval_progress",
+                                    "round_done", "log", "error", "finished", "catalog"}
+
+
+@pytest.mark.parametrize("message, problem", [
+    ({"type": "launch"}, "unknown message 'launch'; the messages are catalog, episode_done, error, "
+                         "eval_progress, finished, hello, log, round_done, status, step, train_progress"),
+    ([1], "a message is a JSON object, not a list"),
+    ({"phase": "demos"}, "a message needs a 'type'"),
+    ({"type": 3}, "a message's 'type' must be a string, not a number"),
+    ({**HELLO, "colour": "red"}, "hello has no field 'colour'; its fields are protocol, session, task, "
+                                 "stage_names, max_steps, method, teacher, rounds, episodes_per_round, "
+                                 "interactive, paced, control_hz, speed, deadman_s, move_step_m, yaw_step_rad, "
+                                 "scene_camera"),
+    ({k: v for k, v in HELLO.items() if k != "task"}, "hello needs 'task', a string"),
+    ({**HELLO, "rounds": "2"}, "hello's 'rounds' must be a whole number, not '2'"),
+    ({**HELLO, "stage_names": ["a", 1]}, "hello's 'stage_names' must be a list of strings, not ['a', 1]"),
+    ({"type": "status", "phase": "dancing", "round": 0},
+     "status's 'phase' must be one of 'starting', 'demos', 'training', 'evaluating', 'teaching', not 'dancing'"),
+    ({"type": "status", "phase": "demos", "round": 0, "eta_s": float("nan")},
+     "status's 'eta_s' must be a finite number or null, not nan"),
+    ({"type": "step", "round": 1, "episode": 0, "step": 0, "source": "agent", "feedback": "great"},
+     "step's 'feedback' must be one of 'good', 'bad', 'correction', 'idle', not 'great'"),
+    ({"type": "episode_done", "round": 1, "episode": 0, "summary": {"success": True}},
+     "episode_done's 'summary': EpisodeSummary needs 'length', a whole number"),
+    ({"type": "log", "level": "shout", "text": "hi"}, "log's 'level' must be one of 'info', 'warning', 'error', not 'shout'"),
+])
+def test_decode_message_refuses_what_the_protocol_does_not_say(message, problem):
+    with pytest.raises(ProtocolError) as refused:
+        decode_message(message)
+    assert str(refused.value) == problem
 
 
 def test_a_reader_waiting_for_room_keeps_the_writers_backlog_bounded():

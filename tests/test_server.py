@@ -15,6 +15,7 @@ from aia_engine.data.episode import load_episode
 from aia_engine.data.labels import Feedback, Source
 from aia_engine.data.session import Session
 from aia_engine.server import EngineSetupError, listen
+from aia_engine.protocol import Message
 from aia_tui.client import EngineClient, EngineError
 
 TINY = dict(task="push_button", method="aia", rounds=1, episodes_per_round=1, demos=1,
@@ -26,7 +27,7 @@ class Recorder:
 
     def __init__(self, client: EngineClient) -> None:
         self.client = client
-        self.messages: list[dict] = []
+        self.messages: list[Message] = []
         self.frames: dict[str, list] = {"wrist": [], "scene": []}
 
     def until(self, predicate, timeout: float = 120.0) -> dict:
@@ -41,7 +42,7 @@ class Recorder:
                 assert self.client.alive or self.client.returncode == 0, self.client.stderr_tail()
                 continue
             self.messages.append(message)
-            assert message["type"] != "error", message
+            assert message.type != "error", message
             if predicate(message):
                 return message
         raise TimeoutError(f"timed out; the engine said:\n{self.client.stderr_tail()}")
@@ -57,11 +58,11 @@ class Recorder:
 
     def status(self, **fields):
         return self.until(
-            lambda m: m["type"] == "status" and all(m.get(k) == v for k, v in fields.items())
+            lambda m: m.type == "status" and all(getattr(m, k) == v for k, v in fields.items())
         )
 
     def of_type(self, kind: str) -> list[dict]:
-        return [m for m in self.messages if m["type"] == kind]
+        return [m for m in self.messages if m.type == kind]
 
 
 def test_a_scripted_session_streams_in_order_to_the_end(tmp_path):
@@ -70,25 +71,25 @@ def test_a_scripted_session_streams_in_order_to_the_end(tmp_path):
         mode = client.socket_path.stat().st_mode
         assert stat.S_ISSOCK(mode) and stat.S_IMODE(mode) == 0o600
         rec = Recorder(client)
-        rec.until(lambda m: m["type"] == "hello")
+        rec.until(lambda m: m.type == "hello")
         client.take_over()  # the scripted teacher steers; the engine says so and carries on
-        finished = rec.until(lambda m: m["type"] == "finished")
-    assert finished["complete"] and client.returncode == 0
-    kinds = [m["type"] for m in rec.messages]
+        finished = rec.until(lambda m: m.type == "finished")
+    assert finished.complete and client.returncode == 0
+    kinds = [m.type for m in rec.messages]
     assert kinds[0] == "hello" and kinds[-1] == "finished"
     hello = rec.messages[0]
-    assert hello["task"] == "push_button" and hello["stage_names"] and not hello["interactive"]
-    phases = [(m["phase"], m["round"]) for m in rec.of_type("status") if "step" not in m]
+    assert hello.task == "push_button" and hello.stage_names and not hello.interactive
+    phases = [(m.phase, m.round) for m in rec.of_type("status") if m.step is None]
     phases = [p for i, p in enumerate(phases) if i == 0 or p != phases[i - 1]]  # one status a unit
     assert phases == [("demos", 0), ("training", 0), ("evaluating", 0), ("teaching", 1),
                       ("training", 1), ("evaluating", 1)]
     assert kinds.index("episode_done") > max(i for i, k in enumerate(kinds) if k == "step")
-    assert [m["round"] for m in rec.of_type("round_done")] == [0, 1]
-    assert rec.of_type("round_done")[1]["record"]["stage_names"] == hello["stage_names"]
+    assert [m.round for m in rec.of_type("round_done")] == [0, 1]
+    assert rec.of_type("round_done")[1].record.stage_names == hello.stage_names
     steps = rec.of_type("step")
-    assert [s["step"] for s in steps] == list(range(len(steps)))
-    assert rec.of_type("episode_done")[0]["summary"]["length"] == len(steps)
-    assert any(m["level"] == "warning" and "scripted" in m["text"] for m in rec.of_type("log"))
+    assert [s.step for s in steps] == list(range(len(steps)))
+    assert rec.of_type("episode_done")[0].summary.length == len(steps)
+    assert any(m.level == "warning" and "scripted" in m.text for m in rec.of_type("log"))
     wrist, scene = rec.frames["wrist"], rec.frames["scene"]
     assert wrist and scene
     assert (wrist[0].width, wrist[0].height) == (128, 128) and scene[0].width > 128
@@ -102,20 +103,20 @@ def test_a_scripted_session_streams_in_order_to_the_end(tmp_path):
 def test_keyboard_take_over_move_release_labels_the_saved_episode(tmp_path):
     with EngineClient.start_new(**TINY, teacher="keyboard", sessions_dir=str(tmp_path)) as client:
         rec = Recorder(client)
-        first = rec.until(lambda m: m["type"] == "status" and m.get("phase") == "teaching" and "step" in m)
-        assert first["gripper"] in (-1.0, 1.0)  # the commanded grip, for a take-over to keep
+        first = rec.until(lambda m: m.type == "status" and m.phase == "teaching" and m.step is not None)
+        assert first.gripper in (-1.0, 1.0)  # the commanded grip, for a take-over to keep
         client.pause(True)
         rec.status(paused=True)
         rec.collect(0.2)  # the step in flight
-        assert not [m for m in rec.collect(0.4) if m["type"] == "step"]
+        assert not [m for m in rec.collect(0.4) if m.type == "step"]
         client.speed(0.5)
         rec.status(speed=0.5, paused=True)
         client.speed(7)
-        rec.until(lambda m: m["type"] == "log" and m["level"] == "warning" and "speed" in m["text"])
+        rec.until(lambda m: m.type == "log" and m.level == "warning" and "speed" in m.text)
         client.speed(1.0)
         client.pause(False)
         rec.status(paused=False, speed=1.0)
-        rec.until(lambda m: m["type"] == "step")
+        rec.until(lambda m: m.type == "step")
         client.take_over()
         rec.status(control="operator", feedback="idle")
         sent = []
@@ -128,23 +129,23 @@ def test_keyboard_take_over_move_release_labels_the_saved_episode(tmp_path):
         client.bad()
         rec.status(feedback="bad")
         client.abort()
-        rec.until(lambda m: m["type"] == "episode_done")
+        rec.until(lambda m: m.type == "episode_done")
         client.quit()
-        finished = rec.until(lambda m: m["type"] == "finished")
-    assert not finished["complete"] and client.returncode == 0
+        finished = rec.until(lambda m: m.type == "finished")
+    assert not finished.complete and client.returncode == 0
     assert len(client.move_latencies) == len(sent)
 
     session = tmp_path / os.listdir(tmp_path)[0]
     episode = load_episode(session / "episodes" / "r01_e00000.npz", frames=False)
     steps = rec.of_type("step")
-    assert [s["source"] for s in steps] == [Source(v).name.lower() for v in episode.source]
-    assert [s["feedback"] for s in steps] == [Feedback(v).name.lower() for v in episode.feedback]
+    assert [s.source for s in steps] == [Source(v).name.lower() for v in episode.source]
+    assert [s.feedback for s in steps] == [Feedback(v).name.lower() for v in episode.feedback]
     assert episode.info["interventions"] == 1 and episode.info["aborted"]
     teacher = [i for i, s in enumerate(episode.source) if s == Source.TEACHER]
     assert teacher == list(range(teacher[0], teacher[-1] + 1)) and teacher[0] > 0  # one take-over
     assert all(episode.source[: teacher[0]] == Source.AGENT)
     assert all(episode.source[teacher[-1] + 1 :] == Source.AGENT)
-    applied = {m["step"]: m["applied_move"] for m in rec.of_type("status") if "step" in m}
+    applied = {m.step: m.applied_move for m in rec.of_type("status") if m.step is not None}
     for i in teacher:  # corrections exactly where a move was latched, idle elsewhere
         expected = Feedback.CORRECTION if applied[i] is not None else Feedback.IDLE
         assert episode.feedback[i] == expected
@@ -157,8 +158,8 @@ def test_keyboard_take_over_move_release_labels_the_saved_episode(tmp_path):
 def test_a_killed_engine_is_reported_and_its_session_resumes(tmp_path):
     client = EngineClient.start_new(**TINY, teacher="expert", pace=True, sessions_dir=str(tmp_path))
     rec = Recorder(client)
-    path = rec.until(lambda m: m["type"] == "hello")["session"]
-    rec.until(lambda m: m["type"] == "status" and m.get("step", 0) >= 3)
+    path = rec.until(lambda m: m.type == "hello").session
+    rec.until(lambda m: m.type == "status" and (m.step or 0) >= 3)
     os.kill(client.process.pid, signal.SIGKILL)
     deadline = time.monotonic() + 10
     while client.alive and time.monotonic() < deadline:
@@ -174,7 +175,7 @@ def test_a_killed_engine_is_reported_and_its_session_resumes(tmp_path):
 
     # An app that goes away (no quit) stops the engine at the next step, cleanly.
     leaving = EngineClient.resume(path, pace=True)
-    Recorder(leaving).until(lambda m: m["type"] == "status" and m.get("step", 0) >= 2)
+    Recorder(leaving).until(lambda m: m.type == "status" and (m.step or 0) >= 2)
     leaving._sock.shutdown(socket.SHUT_RDWR)
     assert leaving.process.wait(30) == 0
     assert "stopped: the app disconnected" in leaving.stderr_tail()
@@ -182,8 +183,8 @@ def test_a_killed_engine_is_reported_and_its_session_resumes(tmp_path):
     assert not Session.open(path).state().episodes
 
     with EngineClient.resume(path) as again:
-        done = Recorder(again).until(lambda m: m["type"] == "finished")
-    assert done["complete"] and again.returncode == 0
+        done = Recorder(again).until(lambda m: m.type == "finished")
+    assert done.complete and again.returncode == 0
     state = Session.open(path).state()
     assert state.finished and sorted(state.episodes) == [(1, 0)]
 
@@ -193,7 +194,7 @@ def test_engine_errors_reach_the_client(tmp_path):
         EngineClient.start_new(task="no_such_task", method="aia")
     with EngineClient.resume(tmp_path) as client:
         error = client.next_message(60)
-        assert error["type"] == "error" and "not a session directory" in error["message"]
+        assert error.type == "error" and "not a session directory" in error.message
         client.process.wait(30)
     assert client.returncode == 1
 

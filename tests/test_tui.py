@@ -20,12 +20,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from textual.widgets import Footer, TabbedContent
+from textual.widgets import Footer, Select, TabbedContent
+from textual.widgets._select import SelectOverlay
 
 from aia_engine.data.labels import Feedback, Source
 from aia_engine.teach.keyboard import KEY_STEP_M
 from aia_tui.app import AiaApp, run_review, run_teach
-from aia_tui.catalog import Catalog
 from aia_tui.components.camera import CameraView
 from aia_tui.components.dialogs import EngineDiedScreen, QuitScreen, TooSmallScreen
 from aia_tui.components.export import ExportScreen
@@ -44,11 +44,11 @@ from aia_tui.sessions import episode_controls, list_sessions
 from aia_tui.settings import Settings
 
 sys.path.insert(0, str(Path(__file__).parent))
-from tui_fakes import STAGES, FakeClient, gradient, make_session  # noqa: E402
+from tui_fakes import STAGES, FakeClient, fake_catalog, gradient, make_session  # noqa: E402
 
-CATALOG = Catalog(
-    tasks={"pick_and_lift": {"description": "lift the [red] block", "stages": list(STAGES)},
-           "push_button": {"description": "press the button", "stages": ["correct trajectory", "press"]}},
+CATALOG = fake_catalog(
+    tasks={"pick_and_lift": ("lift the [red] block", list(STAGES)),
+           "push_button": ("press the button", ["correct trajectory", "press"])},
     methods={"aia": "AIA", "bc": "behavioural cloning"},
     profiles={"expert": "quick", "typical": "average"},
 )
@@ -259,6 +259,24 @@ async def test_start_screen_starts_a_session_with_the_form(root, tmp_path):
 
 
 @sync
+async def test_task_and_method_lists_open_on_the_catalogs_choices(root, tmp_path):
+    app = make_app(root, tmp_path)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
+        for select, names in (("#task", CATALOG.tasks), ("#method", CATALOG.methods)):
+            widget = app.screen.query_one(select, Select)
+            assert not widget.disabled and widget.value == next(iter(names))
+            widget.focus()
+            await pilot.press("enter")
+            await pilot.pause(0.2)
+            overlay = widget.query_one(SelectOverlay)
+            shown = [str(overlay.get_option_at_index(i).prompt) for i in range(overlay.option_count)]
+            assert shown == list(names)  # no greyed "loading…" (or blank) entry above them
+            assert "loading" not in screen_text(app)
+            await pilot.press("escape")
+
+
+@sync
 async def test_start_screen_resumes_and_opens_review(root, tmp_path):
     older = make_session(root, "older", finished=False, evaluated=1)
     app = make_app(root, tmp_path, session=older)
@@ -383,7 +401,7 @@ async def test_retraining_then_evaluation_then_the_scoreboard(root, tmp_path):
         client.emit(type="eval_progress", round=1, done=2, total=4)
         await pilot.pause(0.2)
         assert "evaluating · 2/4 episodes" in screen_text(app)
-        client.emit(type="round_done", round=1, record={"success_rate": 0.5, "stage_rates": [1.0, 0.75, 0.5]})
+        client.emit(type="round_done", round=1, record={"round": 1, "success_rate": 0.5, "stage_rates": [1.0, 0.75, 0.5]})
         await pilot.pause(0.2)
         text = screen_text(app)
         assert "R1" in text and "75%" in text and "round 1 evaluated: success 50%" in text

@@ -18,9 +18,18 @@ import numpy as np
 from aia_engine.data.episode import Episode, save_episode
 from aia_engine.data.journal import Journal
 from aia_engine.data.labels import Feedback, Source
-from aia_engine.protocol import Frame
+from aia_engine.teach.keyboard import KEY_STEP_M, KEY_YAW_STEP_RAD
+from aia_engine.protocol import PROTOCOL_VERSION, Catalog, Frame, TaskInfo, decode_message
+from aia_engine.server import spec_settings
 
 STAGES = ("correct trajectory", "grasp [b]block[/b]", "lift")
+
+
+def fake_catalog(tasks: dict[str, tuple[str, list[str]]], methods: dict[str, str], profiles: dict[str, str]) -> Catalog:
+    """A catalog as the engine serves it (with the session settings of SessionSpec), of these
+    tasks (name -> description, stages), methods and profiles."""
+    return Catalog(tasks={name: TaskInfo(description, tuple(stages)) for name, (description, stages) in tasks.items()},
+                   methods=methods, profiles=profiles, settings=spec_settings())
 
 
 def gradient(height: int, width: int, phase: int = 0) -> np.ndarray:
@@ -45,10 +54,9 @@ class FakeClient:
         self.labels: list[tuple[int, int]] = []
         self.round, self.episode, self.step = 1, 0, 0
         self.counts = {"n_pos": 0, "n_neg": 0, "n_cor": 0, "f_cor": None}
-        self.emit(type="hello", session=str(self.session), task="pick_and_lift", stage_names=list(STAGES),
-                  max_steps=40, method=options.get("method", "aia"), teacher=options.get("teacher", "keyboard"),
-                  rounds=options.get("rounds", 2), episodes_per_round=options.get("episodes_per_round", 2),
-                  interactive=options.get("teacher", "keyboard") == "keyboard", speed=1.0, scene_camera=True)
+        self.hello(method=options.get("method", "aia"), teacher=options.get("teacher", "keyboard"),
+                   rounds=options.get("rounds", 2), episodes_per_round=options.get("episodes_per_round", 2),
+                   interactive=options.get("teacher", "keyboard") == "keyboard")
 
     # -- the client API ------------------------------------------------------------------------
 
@@ -130,8 +138,19 @@ class FakeClient:
     # -- playing the engine --------------------------------------------------------------------
 
     def emit(self, **message) -> None:
+        """Send ``message`` as the engine would: decoded and checked as the real client does."""
+        typed = decode_message(message)
         with self._lock:
-            self._messages.append(message)
+            self._messages.append(typed)
+
+    def hello(self, **fields) -> None:
+        """A hello as the engine sends it, with ``fields`` replaced."""
+        self.emit(**{
+            "type": "hello", "protocol": PROTOCOL_VERSION, "session": str(self.session), "task": "pick_and_lift",
+            "stage_names": list(STAGES), "max_steps": 40, "method": "aia", "teacher": "keyboard", "rounds": 2,
+            "episodes_per_round": 2, "interactive": True, "paced": True, "control_hz": 20.0, "speed": 1.0,
+            "deadman_s": 0.25, "move_step_m": KEY_STEP_M, "yaw_step_rad": KEY_YAW_STEP_RAD, "scene_camera": True,
+            **fields})
 
     def frame(self, camera: str, rgb: np.ndarray) -> None:
         with self._lock:

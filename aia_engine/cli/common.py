@@ -123,6 +123,8 @@ def add_spec_options(
             continue
         has_default = defaults and f.default is not MISSING and f.name not in required
         keywords: dict = {"type": spec_type(f.name), "help": meta["help"]}
+        if meta.get("option"):
+            keywords["help"] += f" (the session's {f.name})"
         if "range" in meta:
             keywords["help"] += " ({}-{}{})".format(*meta["range"], ", default %(default)s" if has_default else "")
         elif has_default:

@@ -52,10 +52,11 @@ class SessionError(AiaError):
 KEYBOARD_TEACHER = "keyboard"  # the operator at the keyboard; every other teacher is a simulated profile
 
 
-def _count(default: int, low: int, high: int, help: str, option: str | None = None) -> Field:
-    """A whole-number setting from ``low`` to ``high``; ``option`` is its command-line name
-    where that is not the field's."""
-    return field(default=default, metadata={"range": (low, high), "help": help, "option": option})
+def _count(default: int, low: int, high: int, label: str, help: str, option: str | None = None) -> Field:
+    """A whole-number setting from ``low`` to ``high``; ``label`` names it on the start screen,
+    ``option`` is the command-line option that sets it where that is not named as the field
+    (``--demos`` sets initial_demos)."""
+    return field(default=default, metadata={"range": (low, high), "label": label, "help": help, "option": option})
 
 
 def _named(registry: str, help: str, default=MISSING) -> Field:
@@ -78,14 +79,17 @@ class SessionSpec:
     method: str = _named("method", "teaching method (see `aia methods`)")
     teacher: str = _named("teacher", "a simulated teacher profile, or keyboard (the operator, in the app)",
                           default="typical")
-    rounds: int = _count(3, 0, limits.MAX_ROUNDS, "teaching rounds after pre-training (0: pre-training only)")
-    episodes_per_round: int = _count(10, 1, limits.MAX_EPISODES_PER_ROUND, "teaching episodes per round")
-    initial_demos: int = _count(20, 1, limits.MAX_DEMOS, "initial demonstrations", option="demos")
-    seed: int = _count(0, 0, limits.MAX_SEED, "seed of the session's scenes and training")
-    eval_episodes: int = _count(50, 1, limits.MAX_EVAL_EPISODES, "evaluation episodes per checkpoint")
-    eval_workers: int = _count(2, 1, limits.MAX_WORKERS, "evaluation worker processes", option="workers")
-    pretrain_updates: int = _count(500, 1, limits.MAX_PRETRAIN_UPDATES, "pre-training updates on the demonstrations")
-    finetune_epochs: int = _count(15, 1, limits.MAX_FINETUNE_EPOCHS, "fine-tuning epochs per round")
+    rounds: int = _count(3, 0, limits.MAX_ROUNDS, "Rounds", "teaching rounds after pre-training (0: pre-training only)")
+    episodes_per_round: int = _count(10, 1, limits.MAX_EPISODES_PER_ROUND, "Episodes/round",
+                                     "teaching episodes per round")
+    initial_demos: int = _count(20, 1, limits.MAX_DEMOS, "Demonstrations", "initial demonstrations", option="demos")
+    seed: int = _count(0, 0, limits.MAX_SEED, "Seed", "seed of the session's scenes and training")
+    eval_episodes: int = _count(50, 1, limits.MAX_EVAL_EPISODES, "Eval episodes", "evaluation episodes per checkpoint")
+    eval_workers: int = _count(2, 1, limits.MAX_WORKERS, "Eval workers", "evaluation worker processes",
+                               option="workers")
+    pretrain_updates: int = _count(500, 1, limits.MAX_PRETRAIN_UPDATES, "Pre-train updates",
+                                   "pre-training updates on the demonstrations")
+    finetune_epochs: int = _count(15, 1, limits.MAX_FINETUNE_EPOCHS, "Fine-tune epochs", "fine-tuning epochs per round")
     name: str = field(default="", metadata={"max_length": limits.MAX_NAME_LENGTH, "help": "the session's name",
                                             "cli": False})  # no command-line option
 

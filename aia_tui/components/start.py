@@ -12,7 +12,7 @@ from textual.containers import Grid, Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Button, DataTable, Footer, Label, Select, Static
 
-from aia_engine.data.session import SessionSpec
+from aia_engine.data.session import KEYBOARD_TEACHER, SessionSpec
 from aia_engine.limits import MAX_EPISODES_PER_ROUND, MAX_ROUNDS
 from aia_tui.catalog import CatalogError
 from aia_tui.components.fields import CountField
@@ -21,7 +21,9 @@ from aia_tui.messages import CatalogFailed, CatalogLoaded, SessionsListed
 from aia_tui.safe_text import markup_safe, one_line, plain
 from aia_tui.sessions import SessionSummary, list_sessions
 
-KEYBOARD = "keyboard"
+KEYBOARD = KEYBOARD_TEACHER
+NONE_KNOWN = ""  # the value of the Task and Method lists' placeholder, before (or without) the catalog
+LOADING = ("loading…", NONE_KNOWN)
 SESSION_COLUMNS = (("session", 20, 10), ("state", 16, 14), ("task", 13, 6), ("method", 8, 4))
 
 
@@ -61,9 +63,9 @@ class StartScreen(Screen):
                 new.border_title = "New session"
                 with Grid(id="new-form"):
                     yield Label("Task")
-                    yield Select([], id="task", prompt="loading…", compact=True)
+                    yield Select([LOADING], id="task", allow_blank=False, disabled=True, compact=True)
                     yield Label("Method")
-                    yield Select([], id="method", prompt="loading…", compact=True)
+                    yield Select([LOADING], id="method", allow_blank=False, disabled=True, compact=True)
                     yield Label("Teacher")
                     yield Select([("you (keyboard)", KEYBOARD)], id="teacher", value=KEYBOARD,
                                  allow_blank=False, compact=True)
@@ -103,20 +105,23 @@ class StartScreen(Screen):
 
     def on_catalog_loaded(self, message: CatalogLoaded) -> None:
         self.catalog = catalog = message.catalog
-        tasks = self.query_one("#task", Select)
-        tasks.set_options([(one_line(name), name) for name in catalog.tasks])
-        methods = self.query_one("#method", Select)
-        methods.set_options([(one_line(name), name) for name in catalog.methods])
+        tasks, methods = self.query_one("#task", Select), self.query_one("#method", Select)
         for select, value, valid in ((tasks, self.defaults.get("task"), catalog.tasks),
                                      (methods, self.defaults.get("method", "aia"), catalog.methods)):
-            if valid:
+            if valid:  # no blank entry: the list opens on real choices, one of them chosen
+                select.set_options([(one_line(name), name) for name in valid])
                 select.value = value if value in valid else next(iter(valid))
+                select.disabled = False
+            else:
+                select.set_options([("none known", NONE_KNOWN)])
         teacher = self.query_one("#teacher", Select)
         teacher.set_options([("you (keyboard)", KEYBOARD)] + [(f"scripted: {one_line(p)}", p) for p in catalog.profiles])
         teacher.value = self.defaults.get("teacher") if self.defaults.get("teacher") in catalog.profiles else KEYBOARD
         self._describe()
 
     def on_catalog_failed(self, message: CatalogFailed) -> None:
+        for select in self.query("#task, #method").results(Select):
+            select.set_options([("cannot list", NONE_KNOWN)])
         self.query_one("#task-info", Static).update(f"[b]Cannot list tasks:[/b] {markup_safe(message.text)}")
 
     @work(thread=True, exclusive=True, group="sessions")
@@ -143,8 +148,8 @@ class StartScreen(Screen):
         lines = []
         if task in self.catalog.tasks:
             info = self.catalog.tasks[task]
-            lines.append(markup_safe(info["description"]))
-            lines.append("stages: " + " → ".join(markup_safe(one_line(s)) for s in info["stages"]))
+            lines.append(markup_safe(info.description))
+            lines.append("stages: " + " → ".join(markup_safe(one_line(s)) for s in info.stages))
         if method in self.catalog.methods:
             lines.append(f"[b]{markup_safe(one_line(method))}[/b]: {markup_safe(self.catalog.methods[method])}")
         teacher = self.query_one("#teacher", Select).value
@@ -154,7 +159,7 @@ class StartScreen(Screen):
 
     def _form(self) -> dict | None:
         task, method = self.query_one("#task", Select).value, self.query_one("#method", Select).value
-        if task is Select.NULL or method is Select.NULL:
+        if self.catalog is None or task not in self.catalog.tasks or method not in self.catalog.methods:
             self.notify("Choose a task and a method first.", severity="warning")
             return None
         numbers = {}

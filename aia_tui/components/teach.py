@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,20 @@ from textual.screen import Screen
 from textual.widgets import Footer, Static
 
 from aia_engine.data.labels import Feedback, Source
-from aia_engine.teach.keyboard import KEY_STEP_M, KEY_YAW_STEP_RAD
+from aia_engine.data.session import KEYBOARD_TEACHER as KEYBOARD
+from aia_engine.protocol import (
+    EpisodeDone,
+    Error,
+    EvalProgress,
+    Finished,
+    Hello,
+    Log,
+    Message,
+    RoundDone,
+    Status,
+    Step,
+    TrainProgress,
+)
 from aia_tui.components.camera import CameraView, FrameCanvas
 from aia_tui.components.control import ControlBanner
 from aia_tui.components.counters import CountersPanel
@@ -35,8 +49,6 @@ from aia_tui.sessions import SessionReadError, control_kind, read_session
 
 POLL_HZ = 30
 PANEL_HZ = 8
-MOVE_STEP_M = KEY_STEP_M  # per control step while the key repeats (CEILing's rate)
-YAW_STEP_RAD = KEY_YAW_STEP_RAD
 EXPECT_S = 0.3  # how long a sent take-over/release outranks statuses of steps before it
 SPEEDS = (1.0, 0.5, 0.25, 0.1)
 SLOW_MOTION = 2  # m toggles between real time and SPEEDS[SLOW_MOTION]
@@ -46,11 +58,6 @@ MOTIONS = {
     "up": ((0, 0, 1), 0), "down": ((0, 0, -1), 0),
     "yaw_left": ((0, 0, 0), 1), "yaw_right": ((0, 0, 0), -1),
 }
-
-
-def _label(value, enum) -> int:
-    """A source/feedback label sent as an int or as its lower-case name."""
-    return int(enum[value.upper()]) if isinstance(value, str) else int(value)
 
 
 class TeachScreen(Screen):
@@ -87,17 +94,17 @@ class TeachScreen(Screen):
         self.options = options
         self.client = None
         self.session: str | None = resuming
-        self.hello: dict = {}
-        self.status: dict = {}
+        self.hello: Hello | None = None
+        self.status: Status | None = None
         self.control = "agent"
         self._expected: tuple[str, float] | None = None
         self.gripper_open = True
         self.speed_index = 0
         self.paused = False
-        self.finished: dict | None = None
+        self.finished: Finished | None = None
         self.failure: str | None = None
         self._episode: tuple[int, int] | None = None
-        self._step_status: dict | None = None
+        self._step_status: Status | None = None
         self._step_kinds: list[str] = []
         self._stopped_reported = False
 
@@ -143,9 +150,7 @@ class TeachScreen(Screen):
         if client is None:
             return
         for message in client.drain():
-            handler = getattr(self, f"_on_{message.get('type')}", None)
-            if handler is not None:
-                handler(message)
+            self.on_engine_message(message)
         for camera in ("wrist", "scene"):
             frame = client.latest_frame(camera)
             if frame is not None:
@@ -155,22 +160,26 @@ class TeachScreen(Screen):
             self._stopped_reported = True
             self.app.engine_stopped(self, client)
 
-    def _on_hello(self, m: dict) -> None:
+    def on_engine_message(self, message: Message) -> None:
+        handler = getattr(self, f"_on_{message.type}", None)  # the client checked its type and fields
+        if handler is not None:
+            handler(message)
+
+    def _on_hello(self, m: Hello) -> None:
         self.hello = m
-        self.session = m.get("session", self.session)
+        self.session = m.session or self.session
         self.app.current_session = self.session
         session = one_line(str(self.session or "").rstrip("/").rsplit("/", 1)[-1])
-        teacher = "you (keyboard)" if m.get("interactive") else f"scripted {one_line(m.get('teacher', '?'))}"
+        teacher = "you (keyboard)" if m.interactive else f"scripted {one_line(m.teacher)}"
         self.query_one("#teach-title", Static).update(
-            f"[b]AIA Studio[/b] · {markup_safe(session)} · {markup_safe(one_line(m.get('task', '?')))} · "
-            f"{markup_safe(one_line(m.get('method', '?')))} · teacher {markup_safe(teacher)}"
+            f"[b]AIA Studio[/b] · {markup_safe(session)} · {markup_safe(one_line(m.task))} · "
+            f"{markup_safe(one_line(m.method))} · teacher {markup_safe(teacher)}"
         )
-        self.query_one(StageScoreboard).set_stage_names(m.get("stage_names", ()))
-        self.query_one(RoundProgress).configure(int(m.get("rounds", 0)), int(m.get("episodes_per_round", 0)))
-        if not m.get("scene_camera", True):
+        self.query_one(StageScoreboard).set_stage_names(m.stage_names)
+        self.query_one(RoundProgress).configure(m.rounds, m.episodes_per_round)
+        if not m.scene_camera:
             self.query_one("#scene", CameraView).canvas.clear("no scene camera in this session")
-        speed = float(m.get("speed", 1.0))
-        self.speed_index = min(range(len(SPEEDS)), key=lambda i: abs(SPEEDS[i] - speed))
+        self.speed_index = min(range(len(SPEEDS)), key=lambda i: abs(SPEEDS[i] - m.speed))
         self._show_control()
         if self.session:
             self._read_past_rounds(Path(self.session))
@@ -189,31 +198,32 @@ class TeachScreen(Screen):
             if r.round not in scoreboard.rounds:
                 scoreboard.set_round(r.round, r.success_rate, r.stage_rates)
 
-    def _on_status(self, m: dict) -> None:
+    def _on_status(self, m: Status) -> None:
         self.status = m
-        self.paused = bool(m.get("paused", self.paused))
-        control = m.get("control", "agent") if m.get("phase") == "teaching" else "agent"
+        self.paused = m.paused
+        teaching = m.phase == "teaching"
+        control = (m.control or "agent") if teaching else "agent"
         expected = self._expected
         if expected and control != expected[0] and time.monotonic() < expected[1]:
             control = expected[0]  # this status is from a step before our take-over/release
         else:
             self._expected = None
-        if control == "agent" and isinstance(m.get("gripper"), (int, float)):
-            self.gripper_open = m["gripper"] >= 0  # take over with the agent's grip, not a default
+        if control == "agent" and m.gripper is not None:
+            self.gripper_open = m.gripper >= 0  # take over with the agent's grip, not a default
         self.control = control
         self._show_control()
-        if m.get("phase") == "teaching" and "step" in m:
+        if teaching and m.step is not None:
             self._step_status = m  # one per step: painted with the next panel refresh
         else:
             self._paint_status(m)
 
-    def _paint_status(self, m: dict) -> None:
-        self.query_one(RoundProgress).show_status(m)
-        if "counts" in m:  # statuses between episodes carry none: keep the last figures
-            self.query_one(CountersPanel).show(m["counts"], m.get("episode_counts"), m.get("alpha"),
-                                               m.get("interventions"))
-        if m.get("phase") == "teaching" and "stages" in m:
-            self.query_one(StageScoreboard).set_episode(m["stages"])
+    def _paint_status(self, m: Status) -> None:
+        self.query_one(RoundProgress).show_status(_shown(m))
+        if m.counts is not None:  # statuses between episodes carry none: keep the last figures
+            episode = asdict(m.episode_counts) if m.episode_counts is not None else None
+            self.query_one(CountersPanel).show(asdict(m.counts), episode, m.alpha, m.interventions)
+        if m.phase == "teaching" and m.stages is not None:
+            self.query_one(StageScoreboard).set_episode(m.stages)
 
     def _paint_panels(self) -> None:
         """Per-step figures at PANEL_HZ: repainting text at the control rate would take the
@@ -225,53 +235,50 @@ class TeachScreen(Screen):
             self.query_one(ControlTimeline).extend(self._step_kinds)
             self._step_kinds = []
 
-    def _on_step(self, m: dict) -> None:
-        episode = (m.get("round", 0), m.get("episode", 0))
+    def _on_step(self, m: Step) -> None:
+        episode = (m.round, m.episode)
         if episode != self._episode:
             self._paint_panels()
             self._episode = episode
-            self.query_one(ControlTimeline).reset(int(self.hello.get("max_steps", 0)))
+            self.query_one(ControlTimeline).reset(self.hello.max_steps if self.hello else 0)
             self.query_one("#timeline-box").border_title = f"round {episode[0]} · episode {episode[1] + 1}"
-        self._step_kinds.append(control_kind(_label(m.get("source", 1), Source), _label(m.get("feedback", 0), Feedback)))
+        self._step_kinds.append(control_kind(_label(m.source, Source), _label(m.feedback, Feedback)))
 
-    def _on_episode_done(self, m: dict) -> None:
+    def _on_episode_done(self, m: EpisodeDone) -> None:
         self._paint_panels()
-        summary = m.get("summary", {})
-        outcome = "success" if summary.get("success") else "no success"
-        self._log(f"round {m.get('round')} episode {int(m.get('episode', 0)) + 1} saved: {outcome}, "
-                  f"{summary.get('length', '?')} steps, {summary.get('interventions', 0)} take-overs")
-        if "stages" in summary:
-            self.query_one(StageScoreboard).set_episode([bool(s) for s in summary["stages"]])
+        summary = m.summary
+        outcome = "success" if summary.success else "no success"
+        self._log(f"round {m.round} episode {m.episode + 1} saved: {outcome}, "
+                  f"{summary.length} steps, {summary.interventions} take-overs")
+        self.query_one(StageScoreboard).set_episode([bool(s) for s in summary.stages])
 
-    def _on_train_progress(self, m: dict) -> None:
-        self.query_one(RoundProgress).show_training(m)
+    def _on_train_progress(self, m: TrainProgress) -> None:
+        self.query_one(RoundProgress).show_training(_shown(m))
 
-    def _on_eval_progress(self, m: dict) -> None:
-        self.query_one(RoundProgress).show_evaluation(m)
+    def _on_eval_progress(self, m: EvalProgress) -> None:
+        self.query_one(RoundProgress).show_evaluation(_shown(m))
 
-    def _on_round_done(self, m: dict) -> None:
-        record = m.get("record", {})
-        self.query_one(StageScoreboard).set_round(m.get("round", 0), record.get("success_rate"),
-                                                  record.get("stage_rates", ()))
-        self._log(f"round {m.get('round')} evaluated: success {percent(record.get('success_rate'))}")
+    def _on_round_done(self, m: RoundDone) -> None:
+        record = m.record
+        self.query_one(StageScoreboard).set_round(m.round, record.success_rate, record.stage_rates)
+        self._log(f"round {m.round} evaluated: success {percent(record.success_rate)}")
 
-    def _on_log(self, m: dict) -> None:
-        text = plain(m.get("text", ""))
-        if m.get("level") in ("warning", "error"):
+    def _on_log(self, m: Log) -> None:
+        text = plain(m.text)
+        if m.level in ("warning", "error"):
             self.notify(text, severity="warning", markup=False)
         self._log(text)
 
-    def _on_error(self, m: dict) -> None:
-        self.failure = plain(m.get("message") or m.get("text") or "unknown error")
+    def _on_error(self, m: Error) -> None:
+        self.failure = plain(m.message or "unknown error")
         self.notify(self.failure, title="engine error", severity="error", markup=False)
         self._log(f"error: {self.failure}")
 
-    def _on_finished(self, m: dict) -> None:
+    def _on_finished(self, m: Finished) -> None:
         self.finished = m
-        self.session = m.get("session", self.session)
-        complete = m.get("complete", True)
-        self.app.current_session = None if complete else self.session
-        text = "session finished" if complete else f"session stopped ({plain(m.get('reason', ''))})"
+        self.session = m.session or self.session
+        self.app.current_session = None if m.complete else self.session
+        text = "session finished" if m.complete else f"session stopped ({plain(m.reason)})"
         self._log(f"{text} · o: review it · ctrl+q: quit")
         self.notify(f"{text}. Press o to review it.", markup=False)
         self.refresh_bindings()
@@ -283,7 +290,9 @@ class TeachScreen(Screen):
 
     @property
     def interactive(self) -> bool:
-        return bool(self.hello.get("interactive", self.options.get("teacher", "keyboard") == "keyboard"))
+        if self.hello is not None:
+            return self.hello.interactive
+        return self.options.get("teacher", KEYBOARD) == KEYBOARD
 
     def _show_control(self) -> None:
         self.query_one(ControlBanner).show(self.control, self.interactive, self.paused, SPEEDS[self.speed_index],
@@ -320,7 +329,7 @@ class TeachScreen(Screen):
         return True
 
     def _teaching(self) -> bool:
-        return self.status.get("phase") == "teaching" and self.interactive
+        return self.status is not None and self.status.phase == "teaching" and self.interactive
 
     def action_toggle_control(self) -> None:
         if not self._teaching():
@@ -337,7 +346,7 @@ class TeachScreen(Screen):
         if self.control != "operator" or not self._teaching():
             return  # never move the arm unless the operator holds control
         direction, yaw = MOTIONS[motion]
-        self._send("move", tuple(MOVE_STEP_M * d for d in direction), YAW_STEP_RAD * yaw,
+        self._send("move", tuple(self.hello.move_step_m * d for d in direction), self.hello.yaw_step_rad * yaw,
                    1.0 if self.gripper_open else -1.0)
 
     def action_gripper(self) -> None:
@@ -379,3 +388,14 @@ class TeachScreen(Screen):
 
     def action_open_review(self) -> None:
         self.app.open_review(self.session)
+
+
+def _label(name: str, enum) -> int:
+    """A source/feedback label, sent by its lower-case name."""
+    return int(enum[name.upper()])
+
+
+def _shown(message: Message) -> dict:
+    """A message's fields that it has (not None), for the progress panel, which shows any phase's
+    from a mapping."""
+    return {k: v for k, v in message.to_dict().items() if v is not None}
