@@ -448,6 +448,17 @@ class PauseCommand(Message):
     on: bool = True
 
 
+SPEED_RANGE = (0.05, 1.0)  # slow motion only: 1.0 is real time
+
+
+def speed_problem(value) -> str | None:
+    """Why ``value`` is no speed factor, or None."""
+    lo, hi = SPEED_RANGE
+    if not is_finite_number(value) or not lo <= value <= hi:
+        return f"speed must be a number from {lo} to {hi}, got {value!r}"
+    return None
+
+
 @dataclass(frozen=True)
 class SpeedCommand(Message):
     type: ClassVar[str] = "speed"

@@ -338,14 +338,14 @@ def run_teach(task=None, method=None, teacher=None, graphics="auto", theme=None,
     """`aia teach`: the start screen, or straight into a session when task and method are given
     (or into the stopped session ``resume``).
 
-    ``options``: rounds, episodes_per_round, demos, eval_episodes, workers, pretrain_updates,
-    finetune_epochs (None means the engine's default). Returns the exit status.
+    ``options``: the session settings by their engine option (rounds, episodes_per_round, demos,
+    eval_episodes, workers, pretrain_updates, finetune_epochs, seed; None: the start screen's
+    default, the schema's). Returns the exit status.
     """
     start = {k: v for k, v in {"task": task, "method": method, "teacher": teacher or "keyboard"}.items() if v}
-    start.update({k: v for k, v in options.items() if k in ("rounds", "episodes_per_round") and v is not None})
-    engine = {k: v for k, v in options.items() if k not in ("rounds", "episodes_per_round")}
-    return _run({"start": start, "engine_options": engine, "sessions_dir": sessions_dir,
-                 "resume": Path(resume) if resume else None}, graphics, theme)
+    start.update({k: v for k, v in options.items() if v is not None})
+    return _run({"start": start, "sessions_dir": sessions_dir, "resume": Path(resume) if resume else None},
+                graphics, theme)
 
 
 def run_review(session=None, graphics="auto", theme=None, sessions_dir=None) -> int:

@@ -17,7 +17,8 @@ from pathlib import Path
 import pytest
 
 from aia_engine import limits
-from aia_engine.cli import build_parser, main
+from aia_engine.cli import main
+from aia_tui.cli import build_parser  # the whole `aia` parser, the app's commands too
 from aia_engine.data.session import SessionSpec, spec_fields, spec_problems
 from aia_engine.server import build_parser as engine_parser
 from aia_engine.teach.sessions import create_session

@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from aia_engine import limits
-from aia_engine.cli import build_parser
+from aia_tui.cli import build_parser  # the whole `aia` parser, the app's commands too
 
 TRAIN = ("train", "episodes", "--out", "model.safetensors")
 EVAL = ("eval", "--oracle", "--task", "push_button")

@@ -24,7 +24,8 @@ import pytest
 
 from aia_engine.cli import main
 from aia_engine.data.lock import SessionLock, SessionLockedError
-from aia_engine.server import build_parser, listen
+from aia_engine.engine.transport import listen
+from aia_engine.server import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 HOLD = """

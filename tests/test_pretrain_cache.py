@@ -10,20 +10,24 @@ import torch
 from safetensors.torch import load_file
 
 from aia_engine.data.journal import read_journal
+from aia_engine.data.session import SessionSpec
 from aia_engine.policy.cache import ENV_VAR, WorkCache, cache_dir, digest
 from aia_engine.teach.loop import run_session
 from aia_engine.teach.methods import method
-from aia_engine.teach.sessions import create_session, simulated_teacher, spec_from_options
+from aia_engine.teach.sessions import create_session
+from aia_engine.teach.simulated import teacher_for
 
 
 def make_session(path, method_name="ceil", seed=0, updates=2, rounds=0):
-    spec = spec_from_options("push_button", method_name, "typical", rounds, 1, 2, seed, 1, 1, updates, 1)
+    spec = SessionSpec(task="push_button", method=method_name, teacher="typical", rounds=rounds, episodes_per_round=1,
+                       initial_demos=2, seed=seed, eval_episodes=1, eval_workers=1, pretrain_updates=updates,
+                       finetune_epochs=1)
     return create_session(spec, path)
 
 
 def run(path, **options):
     session = make_session(path, **options)
-    run_session(session, simulated_teacher(session.spec))
+    run_session(session, teacher_for(session.spec))
     return session
 
 
@@ -115,7 +119,7 @@ def test_a_damaged_cache_entry_is_found_by_its_hash_and_replaced(tmp_path):
     session = make_session(tmp_path / "b")
     from aia_engine.teach.loop import Progress
 
-    run_session(session, simulated_teacher(session.spec), Progress(message=messages.append))
+    run_session(session, teacher_for(session.spec), Progress(message=messages.append))
     assert trained0(session)["from_cache"] is False
     assert [e["from_cache"] for e in demo_events(session)] == [False, True]
     assert any("does not match the SHA-256" in m and "training again" in m for m in messages)
@@ -138,7 +142,7 @@ def test_an_entry_that_hashes_right_but_is_no_checkpoint_is_retrained(tmp_path):
     from aia_engine.teach.loop import Progress
 
     session = make_session(tmp_path / "b")
-    run_session(session, simulated_teacher(session.spec), Progress(message=messages.append))
+    run_session(session, teacher_for(session.spec), Progress(message=messages.append))
     assert trained0(session)["from_cache"] is False
     assert any("ignored the cached pre-training" in m for m in messages)
     assert_same_tensors(tensors(first), tensors(session))
@@ -208,9 +212,10 @@ def test_an_unwritable_cache_only_loses_the_reuse(tmp_path, monkeypatch):
 
 def test_another_number_of_evaluation_episodes_evaluates_again(tmp_path):
     run(tmp_path / "a")
-    spec = spec_from_options("push_button", "ceil", "typical", 0, 1, 2, 0, 2, 1, 2, 1)
+    spec = SessionSpec(task="push_button", method="ceil", teacher="typical", rounds=0, episodes_per_round=1,
+                       initial_demos=2, seed=0, eval_episodes=2, eval_workers=1, pretrain_updates=2, finetune_epochs=1)
     session = create_session(spec, tmp_path / "b")
-    run_session(session, simulated_teacher(spec))
+    run_session(session, teacher_for(spec))
     assert trained0(session)["from_cache"] is True  # the same round-0 policy ...
     evaluated = session.state().evaluated[0]  # ... evaluated on two episodes, not one
     assert evaluated["from_cache"] is False
@@ -225,7 +230,7 @@ def test_a_damaged_cached_evaluation_is_evaluated_again(tmp_path):
     from aia_engine.teach.loop import Progress
 
     session = make_session(tmp_path / "b")
-    run_session(session, simulated_teacher(session.spec), Progress(message=messages.append))
+    run_session(session, teacher_for(session.spec), Progress(message=messages.append))
     assert session.state().evaluated[0]["from_cache"] is False
     assert any("ignored the cached evaluation" in m and "SHA-256" in m for m in messages)
     assert session.eval_path(0).read_text() != ""

@@ -14,7 +14,7 @@ import pytest
 from aia_engine.data.episode import load_episode
 from aia_engine.data.labels import Feedback, Source
 from aia_engine.data.session import Session
-from aia_engine.server import EngineSetupError, listen
+from aia_engine.engine.transport import EngineSetupError, listen
 from aia_engine.protocol import Message
 from aia_tui.client import EngineClient, EngineError
 

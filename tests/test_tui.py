@@ -24,11 +24,14 @@ from textual.widgets import Footer, Select, TabbedContent
 from textual.widgets._select import SelectOverlay
 
 from aia_engine.data.labels import Feedback, Source
+from aia_engine.data.session import spec_fields
+from aia_engine.limits import MAX_ROUNDS
 from aia_engine.teach.keyboard import KEY_STEP_M
 from aia_tui.app import AiaApp, run_review, run_teach
 from aia_tui.components.camera import CameraView
 from aia_tui.components.dialogs import EngineDiedScreen, QuitScreen, TooSmallScreen
 from aia_tui.components.export import ExportScreen
+from aia_tui.components.fields import CountField
 from aia_tui.components.help import HelpScreen
 from aia_tui.components.review import PlaybackPane, ReviewScreen
 from aia_tui.components.start import StartScreen
@@ -254,7 +257,8 @@ async def test_start_screen_starts_a_session_with_the_form(root, tmp_path):
         await until(pilot, lambda: FakeClient.instances)
         assert FakeClient.instances[-1].options == {
             "demos": 3, "sessions_dir": str(root), "task": "pick_and_lift", "method": "aia",
-            "teacher": "keyboard", "rounds": 4, "episodes_per_round": 10}
+            "teacher": "keyboard", "rounds": 4, "episodes_per_round": 10, "seed": 0, "eval_episodes": 50,
+            "workers": 2, "pretrain_updates": 500, "finetune_epochs": 15}
         assert isinstance(app.screen, TeachScreen)
 
 
@@ -274,6 +278,34 @@ async def test_task_and_method_lists_open_on_the_catalogs_choices(root, tmp_path
             assert shown == list(names)  # no greyed "loading…" (or blank) entry above them
             assert "loading" not in screen_text(app)
             await pilot.press("escape")
+
+
+@sync
+async def test_every_session_setting_is_on_the_start_screen_with_the_schemas_range(root, tmp_path):
+    app = make_app(root, tmp_path, start={"demos": 4})
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
+        screen = app.screen
+        fields = {s.name: screen.query_one(f"#{s.name}", CountField) for s in CATALOG.settings}
+        assert set(fields) == {f.name for f in spec_fields() if "range" in f.metadata}
+        for f in spec_fields():
+            if f.name in fields:
+                assert (fields[f.name].low, fields[f.name].high) == f.metadata["range"], f.name
+        assert fields["initial_demos"].value == "4"  # `aia teach --demos 4`
+        assert fields["seed"].value == "0" and fields["seed"].count == 0  # a seed may be 0
+        assert fields["rounds"].accepts("0") and not fields["episodes_per_round"].accepts("0")
+        assert not fields["rounds"].accepts(str(MAX_ROUNDS + 1))
+        assert "--demos" in str(fields["initial_demos"].tooltip)  # which option sets it
+        fields["eval_episodes"].value = "7"
+        fields["pretrain_updates"].value = "60"
+        fields["seed"].value = "12"
+        screen.query_one("#cameras", Select).value = "wrist"
+        await pilot.press("ctrl+s")
+        await until(pilot, lambda: FakeClient.instances)
+        options = FakeClient.instances[-1].options
+    assert options == {"task": "pick_and_lift", "method": "aia", "teacher": "keyboard", "sessions_dir": str(root),
+                       "rounds": 3, "episodes_per_round": 10, "demos": 4, "seed": 12, "eval_episodes": 7,
+                       "workers": 2, "pretrain_updates": 60, "finetune_epochs": 15, "no_scene_camera": True}
 
 
 @sync

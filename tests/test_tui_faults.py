@@ -219,7 +219,7 @@ async def test_pasting_into_a_number_field_refuses_what_is_not_a_count(root, tmp
     async with app.run_test(size=(100, 30)) as pilot:
         await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
         rounds = app.screen.query_one("#rounds", CountField)
-        episodes = app.screen.query_one("#episodes", CountField)
+        episodes = app.screen.query_one("#episodes_per_round", CountField)
         rounds.focus()
         await pilot.pause()
         await pilot.press("end")  # focus selects the text; the pastes go after it
@@ -233,8 +233,8 @@ async def test_pasting_into_a_number_field_refuses_what_is_not_a_count(root, tmp
             await pilot.press("1")  # 301 > MAX_ROUNDS
             await pilot.pause()
             assert rounds.value == "30"
-            rounds.value = ""
-            for pasted, expected in (("0", ""), (str(MAX_ROUNDS + 1), ""), (str(MAX_ROUNDS), str(MAX_ROUNDS))):
+            for pasted, expected in (("0", "0"), ("00", ""), (str(MAX_ROUNDS + 1), ""), (str(MAX_ROUNDS), str(MAX_ROUNDS))):
+                rounds.value = ""  # 0 rounds: pre-training only, as the schema allows
                 rounds.post_message(events.Paste(pasted))
                 await pilot.pause()
                 assert rounds.value == expected, pasted
@@ -244,7 +244,7 @@ async def test_pasting_into_a_number_field_refuses_what_is_not_a_count(root, tmp
                 episodes.post_message(events.Paste(pasted))
                 await pilot.pause()
                 assert episodes.value == expected, pasted
-        assert "rounds: a whole number from 1 to 50" in notices(app)  # it says what it takes
+        assert "rounds: a whole number from 0 to 50" in notices(app)  # it says what it takes
         await pilot.press("ctrl+s")
         await until(pilot, lambda: FakeClient.instances)
         assert FakeClient.instances[-1].options["rounds"] == MAX_ROUNDS
@@ -257,7 +257,7 @@ async def test_a_count_out_of_range_from_the_command_line_is_not_started(root, t
     async with app.run_test(size=(100, 30)) as pilot:
         await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
         await pilot.press("ctrl+s")
-        await until(pilot, lambda: "rounds: a whole number from 1 to 50" in notices(app))
+        await until(pilot, lambda: "rounds: a whole number from 0 to 50" in notices(app))
         assert not FakeClient.instances
 
 
@@ -281,7 +281,7 @@ async def test_a_backspace_in_the_same_read_as_a_character_keeps_both(root, tmp_
     app = make_app(root, tmp_path)
     async with app.run_test(size=(100, 30)) as pilot:
         await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
-        episodes = app.screen.query_one("#episodes", CountField)  # 1 to 500: room for each case
+        episodes = app.screen.query_one("#episodes_per_round", CountField)  # 1 to 500: room for each case
         episodes.focus()
         await pilot.pause()
         episodes.value = before
@@ -395,7 +395,7 @@ async def test_teach_resume_continues_the_session_at_once(root, tmp_path):
 def aia(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     """`aia ARGS` with no terminal: stdin from /dev/null, output to pipes."""
     env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")}
-    return subprocess.run([sys.executable, "-m", "aia_engine.cli", *args], stdin=subprocess.DEVNULL,
+    return subprocess.run([sys.executable, "-m", "aia_tui.cli", *args], stdin=subprocess.DEVNULL,
                           capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env)
 
 

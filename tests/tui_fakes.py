@@ -20,7 +20,7 @@ from aia_engine.data.journal import Journal
 from aia_engine.data.labels import Feedback, Source
 from aia_engine.teach.keyboard import KEY_STEP_M, KEY_YAW_STEP_RAD
 from aia_engine.protocol import PROTOCOL_VERSION, Catalog, Frame, TaskInfo, decode_message
-from aia_engine.server import spec_settings
+from aia_engine.cli.common import spec_settings
 
 STAGES = ("correct trajectory", "grasp [b]block[/b]", "lift")
 

@@ -1,7 +1,9 @@
-"""`aia`: the studio's command line.
+"""The engine's commands of `aia`, the studio's command line.
 
-Without a subcommand it opens the teaching app in a terminal (and, with no terminal, records
-one oracle episode per task and says how it went).
+The `aia` command itself is the app's (``aia_tui.cli``): it adds the terminal app's commands to
+these, which know nothing of the app. Without a subcommand `aia` opens the teaching app in a
+terminal; with no terminal (or without the app's commands) it records one oracle episode per
+task and says how it went.
 Exit status: 0 done, 1 a problem with files or data (a path argument that cannot be used
 included), 2 bad usage (unknown names, bad numbers).
 """
@@ -11,31 +13,44 @@ from __future__ import annotations
 import argparse
 import sys
 
-from aia_engine.cli import app, bench, doctor, policy, tasks, teaching
+from collections.abc import Callable
+
+from aia_engine.cli import bench, doctor, policy, tasks, teaching
 from aia_engine.cli.common import Parser, err_console, literal, shown_path
 from aia_engine.errors import AiaError
 
 __all__ = ["build_parser", "main"]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The `aia` parser, each module adding its own commands (in the order `aia --help` lists them)."""
+AddParsers = Callable[[argparse._SubParsersAction], None]
+
+
+def build_parser(app_commands: AddParsers | None = None,
+                 bench_commands: AddParsers | None = None) -> argparse.ArgumentParser:
+    """The `aia` parser, each module adding its own commands (in the order `aia --help` lists
+    them); ``app_commands`` and ``bench_commands`` add the app's commands (first) and benchmarks."""
     parser = Parser(prog="aia", description="AIA Teaching Studio")
     from aia_engine import __version__
 
     parser.add_argument("--version", action="version", version=f"aia {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in (app, tasks, policy, teaching, doctor, bench):
+    if app_commands is not None:
+        app_commands(sub)
+    for module in (tasks, policy, teaching, doctor):
         module.add_parsers(sub)
+    bench_sub = bench.add_parsers(sub)
+    if bench_commands is not None:
+        bench_commands(bench_sub)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+def main(argv: list[str] | None = None, parser: argparse.ArgumentParser | None = None) -> int:
+    parser = parser or build_parser()
     try:
         args = parser.parse_args(argv)
         if args.command is None:
-            default = "teach" if sys.stdin.isatty() and sys.stdout.isatty() else "show"
+            in_terminal = sys.stdin.isatty() and sys.stdout.isatty()
+            default = "teach" if in_terminal and "teach" in _commands(parser) else "show"
             args = parser.parse_args([default, *(argv or [])])
         return args.func(args)
     except AiaError as exc:
@@ -48,6 +63,10 @@ def main(argv: list[str] | None = None) -> int:
         # The last resort: the path arguments were checked, but the disk can change under a command.
         err_console.print(f"[bold red]error:[/] {literal(_os_problem(exc))}", highlight=False, soft_wrap=True)
         return 1
+
+
+def _commands(parser: argparse.ArgumentParser) -> set[str]:
+    return {name for action in parser._subparsers._group_actions for name in action.choices}
 
 
 def _os_problem(exc: OSError) -> str:

@@ -1,5 +1,5 @@
-"""The benchmarks: `aia bench step`, `policy`, `eval`, `compare`, `latency`, `retrain`,
-`oracle`, and the sweeps that reproduce the paper: `sweep`, `report`, `archive`, `presets`,
+"""The benchmarks: `aia bench step`, `policy`, `eval`, `compare`, `retrain`, `oracle`, and the
+sweeps that reproduce the paper: `sweep`, `report`, `archive`, `presets`,
 `scaling`."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 from aia_engine import limits
 from aia_engine.cli.common import (
     CliError, _all_tasks, _paper_results, _write_json, console, count, err_console, method_name, output_file,
-    positive_float, seed_int, task_name, teacher_name,
+    seed_int, task_name, teacher_name,
 )
 from aia_engine.data.session import SessionSpec
 
@@ -141,18 +141,6 @@ def cmd_bench_pretrain(args: argparse.Namespace) -> int:
     for b in r["budgets"]:
         console.print(f"  {b['updates']:>5} updates ({b['seconds']:>6.0f} s): validation loss {b['val_loss']:.4f}, "
                       f"{b['ratio']:.3f} of {b['twice']} updates'")
-    _write_json(args.json, r)
-    return 0
-
-
-def cmd_bench_latency(args: argparse.Namespace) -> int:
-    from aia_tui.latency import measure_key_latency
-
-    r = measure_key_latency(presses=args.presses, task=args.task, speed=args.speed, progress=err_console.print)
-    console.print(
-        f"key press -> engine applying the motion, {r.get('presses', args.presses)} presses: median "
-        f"{r['median_ms']:.1f} ms, p90 {r['p90_ms']:.1f} ms, max {r['max_ms']:.1f} ms (goal <= {r['goal_ms']} ms)"
-    )
     _write_json(args.json, r)
     return 0
 
@@ -481,8 +469,8 @@ def _add_sweep_parsers(bench_sub: argparse._SubParsersAction) -> None:
     sc.set_defaults(func=cmd_bench_scaling)
 
 
-def add_parsers(sub: argparse._SubParsersAction) -> None:
-    """Add `bench` and its subcommands."""
+def add_parsers(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
+    """Add `bench` and its subcommands; returns them, for the app's benchmark (`bench latency`)."""
     bench = sub.add_parser("bench", help="benchmarks")
     bench_sub = bench.add_subparsers(dest="bench_command", metavar="BENCH", required=True)
     step = bench_sub.add_parser("step", help="median cost per control step, by part")
@@ -509,13 +497,6 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--out", default="docs/results/first_comparison.md", help="Markdown file (JSON beside it)")
     cmp_.add_argument("--note", help="a paragraph on the protocol, put above the table")
     cmp_.set_defaults(func=cmd_bench_compare)
-    lat = bench_sub.add_parser("latency", help="key press to the engine applying the motion")
-    lat.add_argument("--presses", type=count(limits.MAX_BENCH_REPEATS), default=60,
-                     help=f"1-{limits.MAX_BENCH_REPEATS}")
-    lat.add_argument("--task", type=task_name, default="push_button")
-    lat.add_argument("--speed", type=positive_float, default=1.0)
-    lat.add_argument("--json", help="also write the figures to this JSON file")
-    lat.set_defaults(func=cmd_bench_latency)
     rt = bench_sub.add_parser("retrain", help="fine-tuning time and loss between rounds")
     rt.add_argument("--task", type=task_name, default="pick_and_lift")
     rt.add_argument("--epochs", type=count(limits.MAX_EPOCHS), default=15,
@@ -544,3 +525,4 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     oracle.add_argument("--json", help="also write the figures to this JSON file")
     oracle.set_defaults(func=cmd_bench_oracle)
     _add_sweep_parsers(bench_sub)
+    return bench_sub

@@ -11,9 +11,18 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from rich.console import Console
+from dataclasses import MISSING
 
+from rich.console import Console
+from rich.markup import escape
+
+from aia_engine.data.atomic import write_bytes_atomic
+from aia_engine.data.session import (
+    KEYBOARD_TEACHER, SessionSpec, registry_names, setting_problem, spec_field, spec_fields,
+)
 from aia_engine.errors import AiaError
+from aia_engine.protocol import SettingInfo
+from aia_engine.text import visible
 
 # Piped output (files, logs, tests) gets room for the tables instead of Rich's 80 columns.
 console = Console(width=None if sys.stdout.isatty() else 132)
@@ -27,10 +36,6 @@ class CliError(AiaError):
 def literal(text: object) -> str:
     """Untrusted text (names, notes, labels, paths, messages) as Rich markup that prints it as it
     is: control characters shown as escapes (\\x1b), square brackets never read as tags."""
-    from rich.markup import escape
-
-    from aia_engine.text import visible
-
     return escape(visible(text))
 
 
@@ -61,8 +66,6 @@ def _int(text: str) -> int:
 
 def _shown(text: str, limit: int = 60) -> str:
     """Text as an error message quotes it: control characters escaped, cut short if long."""
-    from aia_engine.text import visible
-
     shown = visible(repr(text))
     return shown if len(shown) <= limit else f"{shown[:limit]}… ({len(text)} characters)"
 
@@ -73,8 +76,6 @@ def _shown(text: str, limit: int = 60) -> str:
 def spec_type(setting: str) -> Callable[[str], object]:
     """The argparse type of the SessionSpec field ``setting``: the text read as the field's type
     and checked by the same function that checks a session.json."""
-    from aia_engine.data.session import setting_problem, spec_field
-
     whole = "range" in spec_field(setting).metadata
 
     def parse(text: str) -> object:
@@ -95,8 +96,6 @@ def spec_type(setting: str) -> Callable[[str], object]:
 
 def spec_option(setting: str) -> str:
     """The command-line option of a SessionSpec field (``--demos`` for initial_demos)."""
-    from aia_engine.data.session import spec_field
-
     return "--" + (spec_field(setting).metadata.get("option") or setting).replace("_", "-")
 
 
@@ -113,10 +112,6 @@ def add_spec_options(
     given None (for a caller that fills them in itself); ``overrides`` gives a setting's other
     add_argument keywords where a command narrows it (`aia run` takes only simulated teachers).
     """
-    from dataclasses import MISSING
-
-    from aia_engine.data.session import spec_fields
-
     for f in spec_fields():
         meta = f.metadata
         if not meta.get("cli", True):
@@ -135,6 +130,29 @@ def add_spec_options(
             keywords["default"] = f.default
         keywords.update((overrides or {}).get(f.name, {}))
         parser.add_argument(spec_option(f.name), **keywords)
+
+
+def spec_dest(setting: str) -> str:
+    """The attribute of parsed arguments that holds a SessionSpec field (``demos`` for initial_demos)."""
+    return spec_option(setting)[2:].replace("-", "_")
+
+
+def spec_from_args(args: argparse.Namespace, **given) -> SessionSpec:
+    """The SessionSpec of the options ``add_spec_options`` added (``given`` wins; a setting left
+    None takes the schema's default)."""
+    values = {f.name: getattr(args, spec_dest(f.name), None) for f in spec_fields() if f.metadata.get("cli", True)}
+    values.update(given)
+    return SessionSpec(**{name: value for name, value in values.items() if value is not None})
+
+
+def spec_settings() -> tuple[SettingInfo, ...]:
+    """SessionSpec's whole-number settings, as the catalog describes them to a form (the
+    start screen's fields): label, option, default, range and help."""
+    return tuple(
+        SettingInfo(name=f.name, label=f.metadata["label"], option=spec_option(f.name), default=f.default,
+                    low=f.metadata["range"][0], high=f.metadata["range"][1], help=f.metadata["help"])
+        for f in spec_fields() if "range" in f.metadata
+    )
 
 
 def seed_int(text: str) -> int:
@@ -166,10 +184,13 @@ def method_name(text: str) -> str:
 
 
 def teacher_name(text: str) -> str:
-    from aia_engine.teach.simulated import PROFILES
-
-    if text not in PROFILES:
-        raise argparse.ArgumentTypeError(f"unknown teacher profile {text!r}; valid profiles: {', '.join(PROFILES)}")
+    """A simulated teacher profile: a teacher of the schema other than the keyboard, which only
+    the app can drive."""
+    profiles = [name for name in registry_names("teacher") if name != KEYBOARD_TEACHER]
+    if text not in profiles:
+        app = f" ({KEYBOARD_TEACHER} is the operator, in the app: `aia teach`)" if text == KEYBOARD_TEACHER else ""
+        raise argparse.ArgumentTypeError(
+            f"unknown teacher profile {_shown(text)}; valid profiles: {', '.join(profiles)}{app}")
     return text
 
 
@@ -265,8 +286,6 @@ def existing_file(text: str) -> str:
 
 def shown_path(path: object, limit: int = 120) -> str:
     """A path as a message names it: control characters escaped, the middle of a long one left out."""
-    from aia_engine.text import visible
-
     text = visible(str(path))
     if len(text) <= limit:
         return text
@@ -338,8 +357,6 @@ def _is_file(info: os.stat_result) -> bool:
 
 def _write_json(path: str | None, data: dict) -> None:
     if path:
-        from aia_engine.data.atomic import write_bytes_atomic
-
         write_bytes_atomic(Path(path), (json.dumps(data, indent=2) + "\n").encode())
         console.print(f"wrote {path}")
 

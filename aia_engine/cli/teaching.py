@@ -7,7 +7,7 @@ from pathlib import Path
 
 from aia_engine.cli.common import (
     CliError, add_spec_options, console, err_console, existing_dir, literal, output_dir, output_file_or_dir,
-    teacher_name,
+    spec_from_args, teacher_name,
 )
 from aia_engine.data.atomic import DiskFullError
 from aia_engine.errors import AiaError
@@ -105,12 +105,9 @@ def session_stage(spec, state) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from aia_engine.teach.sessions import create_session, spec_from_options
+    from aia_engine.teach.sessions import create_session
 
-    spec = spec_from_options(
-        args.task, args.method, args.teacher, args.rounds, args.episodes_per_round, args.demos, args.seed,
-        args.eval_episodes, args.workers, args.pretrain_updates, args.finetune_epochs,
-    )
+    spec = spec_from_args(args)
     if args.session and args.sessions_dir:
         err_console.print(f"note: {SESSION_WINS}; the session is {literal(args.session)}", highlight=False,
                           soft_wrap=True)
@@ -156,16 +153,13 @@ def _drive(session) -> int:
 
     from aia_engine.teach.loop import Progress as LoopProgress
     from aia_engine.teach.loop import run_session
-    from aia_engine.teach.methods import method
-    from aia_engine.teach.simulated import SimulatedHuman, profile
+    from aia_engine.teach.simulated import KeyboardSessionError, teacher_for
 
     spec = session.spec
-    m = method(spec.method)
-    from aia_engine.teach.sessions import KEYBOARD
-
-    if spec.teacher == KEYBOARD:
-        raise CliError(f"{session.path} is taught at the keyboard; continue it in the app: `aia teach`, then Resume")
-    teacher = SimulatedHuman(profile(spec.teacher), corrects=m.protocol != "evaluative")
+    try:
+        teacher = teacher_for(spec)
+    except KeyboardSessionError as exc:
+        raise CliError(f"{session.path}: {exc}") from None
     columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                TextColumn("{task.fields[note]}"), TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn())
     with Progress(*columns, console=err_console) as bars:

@@ -1,5 +1,5 @@
 """Creating a session: its directory name, and the method and teacher settings it records;
-a session that starts from another one's round 0; the headless teacher a session names."""
+a session that starts from another one's round 0."""
 
 from __future__ import annotations
 
@@ -17,25 +17,13 @@ from aia_engine.data.safe_paths import read_regular
 from aia_engine.data.session import JOURNAL, Session, SessionError, SessionSpec
 from aia_engine.teach.keyboard import DEADMAN_S, KeyboardTeacher
 from aia_engine.teach.methods import method
-from aia_engine.teach.simulated import SimulatedHuman, profile
+from aia_engine.teach.simulated import profile
 
 KEYBOARD = KeyboardTeacher.name
 
 
 def default_session_path(spec: SessionSpec, root: str | None = None) -> Path:
     return sessions_dir(root) / f"{time.strftime('%Y%m%d-%H%M%S')}-{spec.task}-{spec.method}-s{spec.seed}"
-
-
-def spec_from_options(
-    task: str, method: str, teacher: str, rounds: int, episodes_per_round: int, demos: int, seed: int,
-    eval_episodes: int, workers: int, pretrain_updates: int, finetune_epochs: int,
-) -> SessionSpec:
-    """A spec from the options of `aia run` (and of the engine process, which takes the same)."""
-    return SessionSpec(
-        task=task, method=method, teacher=teacher, rounds=rounds, episodes_per_round=episodes_per_round,
-        initial_demos=demos, seed=seed, eval_episodes=eval_episodes, eval_workers=workers,
-        pretrain_updates=pretrain_updates, finetune_epochs=finetune_epochs,
-    )
 
 
 def create_session(spec: SessionSpec, path: str | None = None, root: str | None = None) -> Session:
@@ -50,12 +38,6 @@ def create_session(spec: SessionSpec, path: str | None = None, root: str | None 
         teacher_config = profile(spec.teacher).as_dict()
     target = Path(path) if path else default_session_path(spec, root)
     return Session.create(target, spec, m.as_dict(), teacher_config)
-
-
-def simulated_teacher(spec: SessionSpec) -> SimulatedHuman:
-    """The scripted teacher that runs ``spec`` headless (for evaluative methods it only marks)."""
-    corrects = method(spec.method).protocol != "evaluative"
-    return SimulatedHuman(profile(spec.teacher), corrects=corrects)
 
 
 # What BC pre-training and its evaluation depend on: sessions equal in these share round 0.

@@ -32,9 +32,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from aia_engine.data.session import KEYBOARD_TEACHER, SessionSpec
+from aia_engine.errors import AiaError
 from aia_engine.sim.world import CONTROL_HZ
 from aia_engine.tasks.env import TaskEnv
 from aia_engine.teach.events import Bad, Event, Release, TakeOver, move
+from aia_engine.teach.methods import method
 
 FLOOR = 0.01  # rad: below this a difference in joint deltas is noise, not an error
 STEP_S = 1.0 / CONTROL_HZ  # seconds per control step
@@ -206,3 +209,19 @@ class SimulatedHuman:
         dpos = dpos + self.rng.normal(0.0, p.command_noise * scale, 3)
         dyaw = blend * command.dyaw
         return [move(dpos, dyaw, command.gripper)]
+
+
+class KeyboardSessionError(AiaError):
+    """A session taught at the keyboard, asked to run without its operator."""
+
+
+def teacher_for(spec: SessionSpec, keyboard=None):
+    """The teacher of the session ``spec`` describes: ``keyboard`` (the operator, fed from the
+    app) when its teacher is the keyboard, else the scripted profile it names (for an
+    evaluative method one that only marks). The one place the choice is made."""
+    if spec.teacher == KEYBOARD_TEACHER:
+        if keyboard is None:
+            raise KeyboardSessionError(
+                "this session is taught at the keyboard; continue it in the app: `aia teach`, then Resume")
+        return keyboard
+    return SimulatedHuman(profile(spec.teacher), corrects=method(spec.method).protocol != "evaluative")

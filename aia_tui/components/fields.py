@@ -29,26 +29,27 @@ class OrderedInput(Input):
 
 
 class CountField(OrderedInput):
-    """A whole number from 1 to ``high``: whatever would make the text anything else, typed or
-    pasted, is refused at once and the field says what it takes.
+    """A whole number from ``low`` (1 unless given) to ``high``: whatever would make the text
+    anything else, typed or pasted, is refused at once and the field says what it takes.
 
     Each edit is checked on the text it would give, by its length before anything else, so a
     pasted megabyte costs no more than a key (Textual's ``type="integer"`` checks with a regular
     expression that backtracks without end on a long run of digits followed by a letter).
     """
 
-    def __init__(self, value: int | str, high: int, label: str, **kwargs) -> None:
+    def __init__(self, value: int | str, high: int, label: str, low: int = 1, help: str = "", **kwargs) -> None:
         super().__init__(str(value), **kwargs)
-        self.high, self.label = high, label
-        self.tooltip = self.rule
+        self.low, self.high, self.label = low, high, label
+        self.tooltip = f"{help}\n{self.rule}" if help else self.rule
 
     @property
     def rule(self) -> str:
-        return f"{self.label}: a whole number from 1 to {self.high}"
+        return f"{self.label}: a whole number from {self.low} to {self.high}"
 
     def accepts(self, text: str) -> bool:
-        """Whether ``text`` may stand in the field: empty (while editing), or a count in range."""
-        return text == "" or count_in_range(text, self.high) is not None
+        """Whether ``text`` may stand in the field: empty (while editing), a count in range, or
+        the start of one (a ``low`` of 10 lets "1" be typed on the way to "12")."""
+        return text == "" or count_in_range(text, self.high, min(self.low, 1)) is not None
 
     def replace(self, text: str, start: int, end: int) -> None:
         value = self.value
@@ -65,13 +66,15 @@ class CountField(OrderedInput):
     @property
     def count(self) -> int | None:
         """The number in the field, or None when it holds none in range."""
-        return count_in_range(self.value, self.high)
+        return count_in_range(self.value, self.high, self.low)
 
 
-def count_in_range(text: str, high: int) -> int | None:
-    """``text`` as a whole number from 1 to ``high`` (ASCII digits, no sign, no leading zero,
-    no spaces), or None. The length is checked before the text is converted."""
-    if not 0 < len(text) <= len(str(high)) or not (text.isascii() and text.isdigit()) or text[0] == "0":
+def count_in_range(text: str, high: int, low: int = 1) -> int | None:
+    """``text`` as a whole number from ``low`` to ``high`` (ASCII digits, no sign, no leading
+    zero, no spaces), or None. The length is checked before the text is converted."""
+    if not 0 < len(text) <= len(str(high)) or not (text.isascii() and text.isdigit()):
+        return None
+    if text[0] == "0" and text != "0":
         return None
     number = int(text)
-    return number if number <= high else None
+    return number if low <= number <= high else None

@@ -12,8 +12,8 @@ from textual.containers import Grid, Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Button, DataTable, Footer, Label, Select, Static
 
-from aia_engine.data.session import KEYBOARD_TEACHER, SessionSpec
-from aia_engine.limits import MAX_EPISODES_PER_ROUND, MAX_ROUNDS
+from aia_engine.data.session import KEYBOARD_TEACHER
+from aia_engine.protocol import SettingInfo
 from aia_tui.catalog import CatalogError
 from aia_tui.components.fields import CountField
 from aia_tui.components.tables import FittedTable
@@ -22,9 +22,15 @@ from aia_tui.safe_text import markup_safe, one_line, plain
 from aia_tui.sessions import SessionSummary, list_sessions
 
 KEYBOARD = KEYBOARD_TEACHER
+CAMERAS = [("wrist and scene", "both"), ("wrist only", "wrist")]  # the scene view is the operator's only
 NONE_KNOWN = ""  # the value of the Task and Method lists' placeholder, before (or without) the catalog
 LOADING = ("loading…", NONE_KNOWN)
 SESSION_COLUMNS = (("session", 20, 10), ("state", 16, 14), ("task", 13, 6), ("method", 8, 4))
+
+
+def option_key(setting: SettingInfo) -> str:
+    """The engine option a setting's field gives (``demos`` for initial_demos, from ``--demos``)."""
+    return setting.option.removeprefix("--").replace("-", "_")
 
 
 def session_status(summary: SessionSummary) -> Text:
@@ -69,13 +75,10 @@ class StartScreen(Screen):
                     yield Label("Teacher")
                     yield Select([("you (keyboard)", KEYBOARD)], id="teacher", value=KEYBOARD,
                                  allow_blank=False, compact=True)
-                    yield Label("Rounds")
-                    rounds = self.defaults.get("rounds", SessionSpec.rounds)
-                    yield CountField(rounds, MAX_ROUNDS, "rounds", id="rounds", compact=True)
-                    yield Label("Episodes/round")
-                    episodes = self.defaults.get("episodes_per_round", SessionSpec.episodes_per_round)
-                    yield CountField(episodes, MAX_EPISODES_PER_ROUND, "episodes per round", id="episodes",
-                                     compact=True)
+                    yield Label("Cameras")
+                    yield Select(CAMERAS, id="cameras", allow_blank=False, compact=True,
+                                 value="wrist" if self.defaults.get("no_scene_camera") else "both")
+                    # The session settings follow, as the catalog describes them (on_catalog_loaded).
                 yield Static("", id="task-info")
                 yield Static("", id="start-problem")
                 yield Button("Start (ctrl+s)", id="start", variant="primary", compact=True)
@@ -114,10 +117,23 @@ class StartScreen(Screen):
                 select.disabled = False
             else:
                 select.set_options([("none known", NONE_KNOWN)])
+        self._add_setting_fields(catalog.settings)
         teacher = self.query_one("#teacher", Select)
         teacher.set_options([("you (keyboard)", KEYBOARD)] + [(f"scripted: {one_line(p)}", p) for p in catalog.profiles])
         teacher.value = self.defaults.get("teacher") if self.defaults.get("teacher") in catalog.profiles else KEYBOARD
         self._describe()
+
+    def _add_setting_fields(self, settings) -> None:
+        """One field per session setting, with the schema's label, range, default and help; a
+        value given on the command line (`aia teach --demos 3`) is the field's default."""
+        form = self.query_one("#new-form", Grid)
+        for setting in settings:
+            if form.query(f"#{setting.name}"):
+                continue
+            value = self.defaults.get(option_key(setting), setting.default)
+            form.mount(Label(setting.label),
+                       CountField(value, setting.high, setting.label.lower(), low=setting.low,
+                                  help=f"{setting.help} ({setting.option})", id=setting.name, compact=True))
 
     def on_catalog_failed(self, message: CatalogFailed) -> None:
         for select in self.query("#task, #method").results(Select):
@@ -162,15 +178,17 @@ class StartScreen(Screen):
         if self.catalog is None or task not in self.catalog.tasks or method not in self.catalog.methods:
             self.notify("Choose a task and a method first.", severity="warning")
             return None
-        numbers = {}
-        for field, name in (("#rounds", "rounds"), ("#episodes", "episodes_per_round")):
-            count = self.query_one(field, CountField)
+        options = {"task": task, "method": method, "teacher": self.query_one("#teacher", Select).value}
+        for setting in self.catalog.settings:
+            count = self.query_one(f"#{setting.name}", CountField)
             if count.count is None:
                 self.notify(count.rule, severity="error", markup=False)
                 count.focus()
                 return None
-            numbers[name] = count.count
-        return {"task": task, "method": method, "teacher": self.query_one("#teacher", Select).value, **numbers}
+            options[option_key(setting)] = count.count
+        if self.query_one("#cameras", Select).value == "wrist":
+            options["no_scene_camera"] = True
+        return options
 
     def _selected(self) -> SessionSummary | None:
         table = self.query_one("#sessions", DataTable)

@@ -14,7 +14,7 @@ from aia_engine.bench.sweep.config import Base, Cell
 from aia_engine.bench.sweep.shared import base_session, cell_session, logging_progress
 from aia_engine.bench.sweep.store import RESULT_SCHEMA, SweepStore
 from aia_engine.teach.loop import Resources, run_session
-from aia_engine.teach.sessions import simulated_teacher
+from aia_engine.teach.simulated import teacher_for
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,7 @@ def run_cell(store: SweepStore, cell: Cell, resources: Resources) -> dict:
     session = cell_session(store, cell, resources)
     run_session(
         session,
-        simulated_teacher(session.spec),
+        teacher_for(session.spec),
         logging_progress(store.cell_dir(cell.id)),
         resources=resources,
     )

@@ -18,8 +18,8 @@ from aia_engine.teach.sessions import (
     create_atomically,
     create_from_base,
     create_session,
-    simulated_teacher,
 )
+from aia_engine.teach.simulated import teacher_for
 
 
 def base_session(store: SweepStore, base: Base, resources: Resources) -> Session:
@@ -33,7 +33,7 @@ def base_session(store: SweepStore, base: Base, resources: Resources) -> Session
     if not session.state().finished:
         run_session(
             session,
-            simulated_teacher(session.spec),
+            teacher_for(session.spec),
             logging_progress(store.base_dir(base)),
             resources=resources,
         )

@@ -1,4 +1,11 @@
-"""The terminal app's commands: `aia teach` and `aia review`."""
+"""`aia`: the studio's command line, the engine's commands with the app's beside them.
+
+The engine's command line (``aia_engine.cli``) knows nothing of the app; this module is the
+``aia`` command: it adds the terminal app's commands (`aia teach`, `aia review`) and the
+benchmark that measures the app's own client (`aia bench latency`), then runs what was asked.
+Without a subcommand it opens the teaching app in a terminal (and, with no terminal, records one
+oracle episode per task and says how it went).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +15,14 @@ import stat
 import sys
 from pathlib import Path
 
-from aia_engine.cli.common import CliError, add_spec_options, err_console, existing_dir, output_dir
+from aia_engine import cli as engine_cli
+from aia_engine import limits
+from aia_engine.cli.common import (
+    CliError, _write_json, add_spec_options, console, count, err_console, existing_dir, output_dir,
+    positive_float, task_name,
+)
+
+__all__ = ["build_parser", "main"]
 
 
 def needs_terminal(command: str) -> int | None:
@@ -65,7 +79,19 @@ def cmd_review(args: argparse.Namespace) -> int:
     return run_review(session, graphics=args.graphics, theme=args.theme, sessions_dir=args.sessions_dir)
 
 
-def add_parsers(sub: argparse._SubParsersAction) -> None:
+def cmd_bench_latency(args: argparse.Namespace) -> int:
+    from aia_tui.latency import measure_key_latency
+
+    r = measure_key_latency(presses=args.presses, task=args.task, speed=args.speed, progress=err_console.print)
+    console.print(
+        f"key press -> engine applying the motion, {r.get('presses', args.presses)} presses: median "
+        f"{r['median_ms']:.1f} ms, p90 {r['p90_ms']:.1f} ms, max {r['max_ms']:.1f} ms (goal <= {r['goal_ms']} ms)"
+    )
+    _write_json(args.json, r)
+    return 0
+
+
+def add_app_parsers(sub: argparse._SubParsersAction) -> None:
     """Add `teach` and `review`."""
     teach = sub.add_parser("teach", help="the teaching app (the default in a terminal)")
     add_spec_options(teach, defaults=False, overrides={
@@ -84,3 +110,26 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     review.add_argument("--theme", help="a theme from themes/")
     review.add_argument("--sessions-dir", type=existing_dir, help="where sessions live")
     review.set_defaults(func=cmd_review)
+
+
+def add_app_bench_parsers(bench_sub: argparse._SubParsersAction) -> None:
+    """Add `bench latency`: it measures through the app's client."""
+    lat = bench_sub.add_parser("latency", help="key press to the engine applying the motion")
+    lat.add_argument("--presses", type=count(limits.MAX_BENCH_REPEATS), default=60,
+                     help=f"1-{limits.MAX_BENCH_REPEATS}")
+    lat.add_argument("--task", type=task_name, default="push_button")
+    lat.add_argument("--speed", type=positive_float, default=1.0)
+    lat.add_argument("--json", help="also write the figures to this JSON file")
+    lat.set_defaults(func=cmd_bench_latency)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    return engine_cli.build_parser(app_commands=add_app_parsers, bench_commands=add_app_bench_parsers)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return engine_cli.main(argv, build_parser())
+
+
+if __name__ == "__main__":
+    sys.exit(main())
