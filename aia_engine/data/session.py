@@ -5,7 +5,9 @@
       journal.jsonl    append-only events, the source of truth on resume
       episodes/        demo_NNNNN.npz (initial demonstrations), rNN_eNNNNN.npz (round NN)
       checkpoints/     round_NN.safetensors (round 00 = pre-training on the demonstrations)
-      evals/           round_NN.json (evaluation of that round's checkpoint)
+      evals/           round_NN.json (evaluation of that round's checkpoint); round_NN/episode_NNNNN.npz
+                       (the first few episodes of that evaluation, kept for review at a reduced
+                       frame rate: docs/format.md)
       lock             present while a process writes the session (flock()ed by it)
       quarantine/      what `aia doctor --repair` moved aside (it never deletes)
 
@@ -41,6 +43,11 @@ SESSION_SCHEMA = 1
 DESCRIPTION = "session.json"
 JOURNAL = "journal.jsonl"
 WORK_DIRS = ("episodes", "checkpoints", "evals")
+# What a round's evaluation keeps for review: its first episodes in seed order, every KEPT_EVAL_EVERY-th
+# control step of each (and its last) with both cameras. A reader lists at most MAX_KEPT_EVAL_EPISODES.
+KEPT_EVAL_EPISODES = 3
+KEPT_EVAL_EVERY = 2
+MAX_KEPT_EVAL_EPISODES = 16
 # What a session's writers write into while they hold its lock: none of it may be a link.
 WRITTEN_UNDER_LOCK = (JOURNAL, *WORK_DIRS, "quarantine", "export")
 
@@ -236,6 +243,15 @@ def eval_file(round_: int) -> str:
     return f"evals/round_{round_:02d}.json"
 
 
+def kept_eval_dir(round_: int) -> str:
+    return f"evals/round_{round_:02d}"
+
+
+def kept_eval_file(round_: int, index: int) -> str:
+    """Kept evaluation episode ``index`` of round ``round_`` (its evaluation's episode ``index``)."""
+    return f"{kept_eval_dir(round_)}/episode_{index:05d}.npz"
+
+
 def work_file(event: dict) -> str | None:
     """Where the layout puts the file of a journal event's work (relative to the session), if it has one."""
     kind = event["event"]
@@ -287,6 +303,9 @@ class Session:
 
     def eval_path(self, round_: int) -> Path:
         return self.path / eval_file(round_)
+
+    def kept_eval_path(self, round_: int, index: int) -> Path:
+        return self.path / kept_eval_file(round_, index)
 
     def state(self) -> SessionState:
         return SessionState.replay(read_journal(self.path / JOURNAL).events)

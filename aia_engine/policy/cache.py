@@ -1,5 +1,6 @@
 """Work a session can reuse: BC pre-training, the demonstrations it trains on and the
-evaluation of its checkpoint, done before on the same inputs.
+evaluation of its checkpoint (with the evaluation episodes it keeps for review), done before on
+the same inputs.
 
 Sessions that agree in everything that determines a piece of work get the same result, bit for
 bit: demonstrations are seeded, training is seeded. So that work is kept once, under the user
@@ -45,6 +46,8 @@ PRETRAINING_CODE = ("policy/*.py", "aia/*.py", "teach/processing.py", "teach/met
 DEMONSTRATION_CODE = ("tasks/**/*.py", "sim/**/*.py", "teach/demos.py", "teach/recorder.py", "data/episode.py")
 # ... and of the code that runs a policy on held-out scenes and sums up the outcomes.
 EVALUATION_CODE = ("policy/*.py", "tasks/**/*.py", "sim/**/*.py", "data/seeds.py", "stats.py")
+# ... and of the file an evaluation episode kept for review is written in.
+KEPT_EPISODE_CODE = ("data/episode.py", "data/labels.py")
 
 
 def cache_dir() -> Path:
@@ -137,6 +140,13 @@ def evaluation_determinants(checkpoint, task: str, episodes: int, seed: int) -> 
     }
 
 
+def kept_episode_determinants(evaluation: dict, index: int, every: int) -> dict:
+    """Everything kept evaluation episode ``index`` depends on: its evaluation's determinants
+    (``evaluation_determinants``), the stride of the steps it keeps and the code of its file."""
+    return {**evaluation, "kind": "kept_evaluation_episode", "index": index, "every": every,
+            "file_code": code_digest(KEPT_EPISODE_CODE)}
+
+
 @dataclass(frozen=True)
 class Entry:
     key: str
@@ -154,7 +164,8 @@ class Lookup:
 
 
 class WorkCache:
-    """Entries of one kind of work (``pretraining``, ``demonstrations``) under ``root``."""
+    """Entries of one kind of work (``pretraining``, ``demonstrations``, ``evaluations``,
+    ``evaluation_episodes``) under ``root``."""
 
     def __init__(self, kind: str, root: Path | None = None) -> None:
         self.directory = Path(root if root is not None else cache_dir()) / kind

@@ -3,19 +3,27 @@
 Workers are spawned (never forked), each with one torch thread and its own physics server, and
 take seeds one at a time; results are gathered in seed order, so a run is reproducible whatever
 the number of workers.
+
+The first ``keep`` episodes can be kept for review (``EvalReport.kept``): they run in a second
+environment of the worker's that also renders the scene camera, and every ``keep_every``-th step
+of each (and its last) is recorded with both cameras. Rendering reads the scene and changes
+nothing in it, and the policy draws no random numbers, so a kept episode's outcome is the one it
+has when it is not kept.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from aia_engine import limits
+from aia_engine.data.episode import Episode
+from aia_engine.data.labels import Feedback, Source
 from aia_engine.data.seeds import eval_seed
 from aia_engine.errors import AiaError
 from aia_engine.stats import wilson_interval
@@ -40,6 +48,7 @@ class EvalReport:
     outcomes: list[EpisodeOutcome]
     seconds: float
     workers: int
+    kept: list[Episode] = field(default_factory=list)  # for review; not part of the record
 
     @property
     def episodes(self) -> int:
@@ -88,33 +97,94 @@ class EvalReport:
 _worker: dict = {}
 
 
-def _init_worker(task: str, checkpoint: str | None) -> None:
+def _init_worker(task: str, checkpoint: str | None, keep_every: int = 1) -> None:
     import torch
 
-    from aia_engine.policy.actor import OracleActor, PolicyActor
+    from aia_engine.policy.actor import PolicyActor
     from aia_engine.policy.checkpoint import load_checkpoint
     from aia_engine.tasks.env import TaskEnv
 
     torch.set_num_threads(1)
     env = TaskEnv(task)
-    actor = OracleActor(env) if checkpoint is None else PolicyActor(load_checkpoint(Path(checkpoint)))
-    _worker.update(env=env, actor=actor)
+    policy = None if checkpoint is None else PolicyActor(load_checkpoint(Path(checkpoint)))
+    _worker.update(task=task, env=env, policy=policy, keep_every=keep_every)
 
 
-def run_episode(env, actor, seed: int) -> EpisodeOutcome:
+def _actor(env):
+    """The worker's policy, or the oracle of ``env`` where it evaluates the oracle."""
+    from aia_engine.policy.actor import OracleActor
+
+    return _worker["policy"] or OracleActor(env)
+
+
+class StepKeeper:
+    """Every ``every``-th step of an episode (counting from 0) and its last: the observation the
+    action was chosen on and the step's outcome."""
+
+    def __init__(self, every: int) -> None:
+        if not 1 <= every <= limits.MAX_EPISODE_STEPS:
+            raise ValueError(f"keep_every must be from 1 to {limits.MAX_EPISODE_STEPS}, got {every}")
+        self.every = every
+        self.kept: list[tuple] = []
+        self.last: tuple | None = None
+
+    def add(self, step: int, obs, result) -> None:
+        self.last = (obs, result)
+        if step % self.every == 0:
+            self.kept.append(self.last)
+
+    def episode(self, task: str, stage_names, outcome: "EpisodeOutcome", index: int) -> Episode:
+        steps = self.kept if self.kept[-1] is self.last else [*self.kept, self.last]
+        n = len(steps)
+        return Episode(
+            task=task, seed=outcome.seed,
+            frames=np.stack([obs.rgb for obs, _ in steps]),
+            scene_frames=np.stack([obs.scene for obs, _ in steps]),
+            proprio=np.stack([obs.proprio for obs, _ in steps]),
+            actions=np.stack([result.action for _, result in steps]),
+            source=np.full(n, Source.AGENT, np.uint8), feedback=np.full(n, Feedback.GOOD, np.uint8),
+            stages=np.stack([result.stages for _, result in steps]),
+            stage_names=tuple(stage_names), success=outcome.success,
+            info={"evaluation": {"index": index, "every": self.every, "length": outcome.length}},
+        )
+
+
+def run_episode(env, actor, seed: int, on_step: Callable | None = None) -> EpisodeOutcome:
+    """One episode; ``on_step(step, observation, result)`` sees each step."""
     obs = env.reset(seed)
     actor.reset()
     result = None
-    for _ in range(env.max_steps):
+    for step in range(env.max_steps):
         result = env.step(actor.act(obs))
+        if on_step:
+            on_step(step, obs, result)
         obs = result.observation
         if result.done:
             break
     return EpisodeOutcome(seed, bool(result.success), env.steps, [bool(s) for s in result.stages])
 
 
-def _run_seed(seed: int) -> EpisodeOutcome:
-    return run_episode(_worker["env"], _worker["actor"], seed)
+def _run_seed(job: tuple[int, int, bool]) -> tuple[EpisodeOutcome, Episode | None]:
+    """Episode ``index`` of an evaluation on ``seed``; kept (with both cameras) when ``keep``."""
+    index, seed, keep = job
+    if not keep:
+        env = _worker["env"]
+        return run_episode(env, _actor(env), seed), None
+    if "scene_env" not in _worker:
+        from aia_engine.tasks.env import TaskEnv
+
+        _worker["scene_env"] = TaskEnv(_worker["task"], scene_camera=True)
+    env = _worker["scene_env"]
+    keeper = StepKeeper(_worker["keep_every"])
+    outcome = run_episode(env, _actor(env), seed, keeper.add)
+    return outcome, keeper.episode(_worker["task"], env.stage_names, outcome, index)
+
+
+def _close_worker() -> None:
+    for name in ("env", "scene_env"):
+        if name in _worker:
+            _worker[name].close()
+    _worker.clear()
 
 
 # -- caller side ---------------------------------------------------------------------------
@@ -134,45 +204,61 @@ def evaluate(
     workers: int = 1,
     exclude_seeds: set[int] = frozenset(),
     progress: Callable[[EpisodeOutcome], None] | None = None,
+    keep: int = 0,
+    keep_every: int = 1,
+    only: Sequence[int] | None = None,
 ) -> EvalReport:
-    """Evaluate ``checkpoint`` (``None``: the oracle) on ``episodes`` held-out seeds."""
+    """Evaluate ``checkpoint`` (``None``: the oracle) on ``episodes`` held-out seeds, keeping the
+    first ``keep`` of them for review (every ``keep_every``-th step). ``only`` runs just those
+    episodes of the evaluation (by index; the report then holds their outcomes alone)."""
     from aia_engine.tasks.registry import task_class
 
     if not 1 <= episodes <= limits.MAX_EVAL_EPISODES:
         raise ValueError(f"episodes must be from 1 to {limits.MAX_EVAL_EPISODES}, got {episodes}")
-    workers = worker_count(workers, episodes)
+    if not 0 <= keep <= episodes:
+        raise ValueError(f"keep must be from 0 to the {episodes} episodes, got {keep}")
+    StepKeeper(keep_every)  # checks the stride before any worker starts
     seeds = [eval_seed(seed, i) for i in range(episodes)]
     clash = sorted(set(seeds) & set(exclude_seeds))
     if clash:
         raise SeedClashError(
             f"evaluation seeds {clash[:5]} were used for training; choose another --seed"
         )
+    indices = range(episodes) if only is None else sorted(set(only))
+    if any(not 0 <= i < episodes for i in indices):
+        raise ValueError(f"only: episode indices must be from 0 to {episodes - 1}")
+    jobs = [(i, seeds[i], i < keep) for i in indices]
+    workers = worker_count(workers, len(jobs))
     ck = str(checkpoint) if checkpoint is not None else None
     start = time.perf_counter()
     outcomes: list[EpisodeOutcome] = []
+    kept: list[Episode] = []
+
+    def gather(result: tuple[EpisodeOutcome, Episode | None]) -> None:
+        outcome, episode = result
+        outcomes.append(outcome)
+        if episode is not None:
+            kept.append(episode)
+        if progress:
+            progress(outcome)
+
     if workers <= 1:
-        _init_worker(task, ck)
+        _init_worker(task, ck, keep_every)
         try:
-            for s in seeds:
-                outcomes.append(_run_seed(s))
-                if progress:
-                    progress(outcomes[-1])
+            for job in jobs:
+                gather(_run_seed(job))
         finally:
-            _worker.pop("env").close()
-            _worker.clear()
+            _close_worker()
     else:
         ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(task, ck)) as pool:
-            for outcome in pool.imap(_run_seed, seeds, chunksize=1):
-                outcomes.append(outcome)
-                if progress:
-                    progress(outcome)
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(task, ck, keep_every)) as pool:
+            for result in pool.imap(_run_seed, jobs, chunksize=1):
+                gather(result)
     return EvalReport(
         task=task,
         stage_names=list(task_class(task).stage_names),
         outcomes=outcomes,
         seconds=time.perf_counter() - start,
         workers=workers,
+        kept=kept,
     )
-
-

@@ -25,7 +25,8 @@ from aia_engine.data.atomic import write_bytes_atomic
 from aia_engine.data.episode import EpisodeFileError, load_episode, save_episode
 from aia_engine.data.lock import SessionLock
 from aia_engine.data.seeds import teach_seed
-from aia_engine.data.session import Session
+from aia_engine.data.safe_paths import make_directories_inside
+from aia_engine.data.session import KEPT_EVAL_EPISODES, KEPT_EVAL_EVERY, Session
 from aia_engine.policy import cache as work_cache
 from aia_engine.policy.actor import PolicyActor
 from aia_engine.policy.checkpoint import CheckpointError, clone_policy, load_checkpoint, save_checkpoint
@@ -321,15 +322,17 @@ def _finetune(
 
 
 def _evaluate(session: Session, round_: int, progress: Progress, resources: Resources) -> None:
-    """Evaluate a round's checkpoint; round 0's (the same policy in every session of the same
-    demonstrations and settings) is taken from the cache when it was evaluated before."""
+    """Evaluate a round's checkpoint, keeping its first episodes for review; round 0's (the same
+    policy in every session of the same demonstrations and settings) is taken from the cache,
+    kept episodes too, when it was evaluated before."""
     spec = session.spec
     checkpoint = session.checkpoint_path(round_)
     policy = load_checkpoint(checkpoint)
     cache, determinants = work_cache.WorkCache("evaluations"), None
+    keep = min(KEPT_EVAL_EPISODES, spec.eval_episodes)
     if round_ == 0:
         determinants = work_cache.evaluation_determinants(policy, spec.task, spec.eval_episodes, spec.seed)
-        if _cached_evaluation(session, cache, work_cache.digest(determinants), progress):
+        if _cached_evaluation(session, cache, determinants, keep, policy, progress):
             return
     done = [0]
 
@@ -342,8 +345,9 @@ def _evaluate(session: Session, round_: int, progress: Progress, resources: Reso
     report = evaluate(
         spec.task, checkpoint, spec.eval_episodes, seed=spec.seed,
         workers=resources.eval_workers or spec.eval_workers,
-        exclude_seeds=policy.training_seeds, progress=tick,
+        exclude_seeds=policy.training_seeds, progress=tick, keep=keep, keep_every=KEPT_EVAL_EVERY,
     )
+    _save_kept(session, round_, report.kept, determinants)
     record = report.as_dict()
     path = session.eval_path(round_)
     data = (json.dumps(record, indent=2) + "\n").encode()
@@ -354,13 +358,37 @@ def _evaluate(session: Session, round_: int, progress: Progress, resources: Reso
         cache.put(key, data, "json", {"session": session.path.name}, determinants)
         cached = {"from_cache": False, "cache_key": key}
     summary = {k: record[k] for k in ("success_rate", "interval95", "stage_rates", "mean_length", "seconds")}
-    session.journal.append("evaluated", round=round_, file=str(path.relative_to(session.path)), **summary, **cached)
+    session.journal.append(
+        "evaluated", round=round_, file=str(path.relative_to(session.path)), **summary, **cached,
+        kept_episodes=len(report.kept),
+    )
     progress.round_done(round_, summary)
 
 
-def _cached_evaluation(session: Session, cache: work_cache.WorkCache, key: str, progress: Progress) -> bool:
-    """Round 0's evaluation from the cache entry ``key``, if there is a sound one (checked by
-    hash, then read as an evaluation record of the session's task and episode count)."""
+def _save_kept(session: Session, round_: int, episodes: list, determinants: dict | None) -> None:
+    """Write a round's kept evaluation episodes into the session (before the evaluation's journal
+    event, which commits them), and into the cache where the evaluation is cached."""
+    if episodes:
+        make_directories_inside(session.path, session.kept_eval_path(round_, 0).parent)
+    cache = work_cache.WorkCache("evaluation_episodes")
+    for episode in episodes:
+        index = episode.info["evaluation"]["index"]
+        episode.info["round"] = round_
+        path = session.kept_eval_path(round_, index)
+        save_episode(episode, path)
+        if determinants is not None:
+            kept = work_cache.kept_episode_determinants(determinants, index, KEPT_EVAL_EVERY)
+            cache.put(work_cache.digest(kept), path.read_bytes(), "npz", {"session": session.path.name}, kept)
+
+
+def _cached_evaluation(
+    session: Session, cache: work_cache.WorkCache, determinants: dict, keep: int, policy, progress: Progress
+) -> bool:
+    """Round 0's evaluation from the cache, if there is a sound entry (checked by hash, then read
+    as an evaluation record of the session's task and episode count), with its kept episodes:
+    each from its own entry, or, where that is missing or damaged, run again alone (and its
+    outcome checked against the record's)."""
+    key = work_cache.digest(determinants)
     found = cache.get(key)
     problem = found.problem
     record = None
@@ -370,13 +398,16 @@ def _cached_evaluation(session: Session, cache: work_cache.WorkCache, key: str, 
             summary = {k: record[k] for k in ("success_rate", "interval95", "stage_rates", "mean_length", "seconds")}
             if record["task"] != session.spec.task or record["episodes"] != session.spec.eval_episodes:
                 raise ValueError
-        except (ValueError, KeyError, TypeError):
+            outcomes = [dict(record["outcomes"][i]) for i in range(keep)]
+        except (ValueError, KeyError, TypeError, IndexError):
             problem, record = "it is not an evaluation of this task and episode count", None
     if problem:
         progress.message(f"ignored the cached evaluation {key[:12]}: {problem}; evaluating again")
     if record is None:
         return False
     t0 = time.perf_counter()
+    if not _cached_kept(session, determinants, outcomes, policy, progress):
+        return False
     path = session.eval_path(0)
     write_bytes_atomic(path, found.entry.data)
     progress.message(
@@ -386,7 +417,49 @@ def _cached_evaluation(session: Session, cache: work_cache.WorkCache, key: str, 
     summary["seconds"] = round(time.perf_counter() - t0, 2)  # this session's time; the record keeps the original
     session.journal.append(
         "evaluated", round=0, file=str(path.relative_to(session.path)), **summary, from_cache=True, cache_key=key,
-        evaluated_seconds=record["seconds"],
+        evaluated_seconds=record["seconds"], kept_episodes=len(outcomes),
     )
     progress.round_done(0, summary)
+    return True
+
+
+def _cached_kept(session: Session, determinants: dict, outcomes: list[dict], policy, progress: Progress) -> bool:
+    """Round 0's kept evaluation episodes into the session: from the cache, or run again alone
+    where an entry is missing or damaged. False (evaluate the round again) when an episode run
+    again does not end as the cached record says it did."""
+    cache = work_cache.WorkCache("evaluation_episodes")
+    if outcomes:
+        make_directories_inside(session.path, session.kept_eval_path(0, 0).parent)
+    missing = []
+    for index in range(len(outcomes)):
+        kept = work_cache.kept_episode_determinants(determinants, index, KEPT_EVAL_EVERY)
+        key = work_cache.digest(kept)
+        found = cache.get(key)
+        if found.problem:
+            progress.message(f"ignored the cached evaluation episode {key[:12]}: {found.problem}; running it again")
+        path = session.kept_eval_path(0, index)
+        if found.entry is not None:
+            write_bytes_atomic(path, found.entry.data)
+            try:
+                load_episode(path)
+                continue
+            except EpisodeFileError as exc:
+                progress.message(f"ignored the cached evaluation episode {key[:12]}: {exc.problem}; running it again")
+        missing.append(index)
+    if not missing:
+        return True
+    spec = session.spec
+    report = evaluate(
+        spec.task, session.checkpoint_path(0), spec.eval_episodes, seed=spec.seed, workers=1,
+        exclude_seeds=policy.training_seeds, keep=len(outcomes), keep_every=KEPT_EVAL_EVERY, only=missing,
+    )
+    for index, outcome in zip(missing, report.outcomes):
+        if outcome.__dict__ != outcomes[index]:
+            progress.message(
+                f"round 0: evaluation episode {index} run again ended otherwise than the cached evaluation says; "
+                "evaluating again"
+            )
+            return False
+    _save_kept(session, 0, report.kept, determinants)
+    progress.message(f"round 0: ran {len(missing)} kept evaluation episode(s) again (not in the cache)")
     return True
