@@ -19,7 +19,6 @@ from textual.containers import Container
 from textual.geometry import Region
 from textual.strip import Strip
 from textual.widget import Widget
-from textual.worker import get_current_worker
 
 from aia_tui.graphics.kitty import delete_kitty
 from aia_tui.graphics.picture import FrameEncoder, Picture
@@ -65,15 +64,20 @@ class FrameCanvas(Widget):
         self._pending: tuple | None = None
         self._slot = threading.Lock()
         self._wake = threading.Event()
+        self._unmounted = threading.Event()
         self._encoder: FrameEncoder | None = None
         self._painted: Picture | None = None
         self._painted_at: deque[float] = deque(maxlen=64)
         self._kitty_shown: int | None = None
 
     def on_mount(self) -> None:
-        self.run_worker(self._encode_forever, thread=True, name=f"encode {self.id}", group="encoders")
+        # A thread of its own, not one of the app's worker pool (a few threads on a small
+        # machine): a screen of many views would hold them all, and the workers that read
+        # sessions and episodes would wait for ever.
+        threading.Thread(target=self._encode_forever, name=f"encode {self.id}", daemon=True).start()
 
     def on_unmount(self) -> None:
+        self._unmounted.set()
         self._wake.set()
         self.forget_graphics()
 
@@ -110,8 +114,7 @@ class FrameCanvas(Widget):
     # -- the encoding thread -------------------------------------------------------------------
 
     def _encode_forever(self) -> None:
-        worker = get_current_worker()
-        while not worker.is_cancelled:
+        while not self._unmounted.is_set():
             if not self._wake.wait(0.5):
                 continue
             self._wake.clear()

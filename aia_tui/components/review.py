@@ -1,8 +1,11 @@
 """The review screen: sessions, a session's rounds (success and stage rates over rounds), its
-episodes with their control timelines, and frame-by-frame playback of an episode."""
+episodes with their control timelines, frame-by-frame playback of an episode, charts of what
+the policy learned (success with its interval, stages, training loss), and the evaluation
+episodes each round kept, played beside a teaching episode of the same round."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from rich.console import Group
@@ -11,6 +14,7 @@ from textual import on, work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical, VerticalScroll
+from textual.message import Message
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Static, TabbedContent, TabPane
 
@@ -18,6 +22,7 @@ from aia_engine.data.episode import EpisodeFileError
 from aia_tui.components.camera import CameraView, FrameCanvas
 from aia_tui.components.charts import rounds_table, stages_table
 from aia_tui.components.export import ExportScreen
+from aia_tui.components.learning import LossChart, StageChart, SuccessChart
 from aia_tui.components.scoreboard import percent
 from aia_tui.components.start import session_status
 from aia_tui.components.tables import FittedTable
@@ -33,13 +38,20 @@ from aia_tui.safe_text import markup_safe, one_line, plain
 from aia_tui.sessions import (
     CONTROL_KINDS,
     DEMO,
+    EpisodeSummary,
+    KeptEvaluation,
+    KeptHeader,
+    LossCurve,
     Playback,
     SessionDetail,
     SessionReadError,
     SessionSummary,
     episode_controls,
+    kept_header,
     list_sessions,
+    load_kept_playback,
     load_playback,
+    loss_curves,
     read_session,
 )
 
@@ -49,7 +61,33 @@ SESSION_COLUMNS = (("date", 11, 11), ("session", 20, 8), ("task", 13, 6), ("meth
                    ("best", 5, 5), ("state", 22, 10))
 EPISODE_COLUMNS = (("episode", 8, 6), ("outcome", 10, 7), ("steps", 5, 5), ("take-overs", 10, 5), ("N_cor", 5, 5),
                    ("control timeline", TIMELINE_CELLS, 12))
+KEPT_COLUMNS = (("round", 5, 5), ("evaluation", 10, 6), ("seed", 10, 6), ("outcome", 10, 7), ("steps", 5, 5),
+                ("frames", 6, 6))
 PLAY_HZ = 20
+
+
+@dataclass
+class LearningRead(Message):
+    """What a session's policy learned, read off the event loop: the loss per epoch of each
+    round (and why a round has none), and the header of each kept evaluation episode (or why
+    it is refused)."""
+
+    path: Path
+    curves: tuple[LossCurve, ...]
+    loss_problems: dict[int, str]
+    kept: dict[tuple[int, int], KeptHeader | str]
+
+
+@dataclass
+class ComparisonLoaded(Message):
+    """A kept evaluation episode and a teaching episode of its round, ready to play side by side
+    (the teaching one None, with the reason in ``problem``, where it cannot be played)."""
+
+    kept: KeptEvaluation
+    playback: Playback
+    teaching: EpisodeSummary | None
+    teaching_playback: Playback | None
+    problem: str | None = None
 
 
 class PlaybackPane(Vertical, can_focus=True):
@@ -65,8 +103,9 @@ class PlaybackPane(Vertical, can_focus=True):
         Binding("space", "play", "Play/pause"),
     ]
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, placeholder: str = "choose an episode (Episodes tab)", **kwargs) -> None:
         super().__init__(**kwargs)
+        self.placeholder = placeholder
         self.playback: Playback | None = None
         self.label = ""
         self.position = 0
@@ -74,7 +113,7 @@ class PlaybackPane(Vertical, can_focus=True):
 
     def compose(self) -> ComposeResult:
         with Horizontal(id="playback-views"):
-            yield CameraView("wrist", placeholder="choose an episode (Episodes tab)", id="review-wrist")
+            yield CameraView("wrist", placeholder=self.placeholder, id="review-wrist")
             yield CameraView("scene", placeholder="", id="review-scene")
         with Vertical(id="playback-timeline-box") as box:
             box.border_title = "control timeline"
@@ -82,6 +121,8 @@ class PlaybackPane(Vertical, can_focus=True):
         yield Static("", id="playback-info")
 
     def load(self, label: str, playback: Playback) -> None:
+        if self._player is not None:
+            self.action_play()  # stop the episode that was playing
         self.playback, self.label = playback, label
         self.query_one("#playback-timeline", ControlTimeline).set_kinds(list(playback.controls))
         scene = self.query_one("#review-scene", CameraView).canvas
@@ -105,9 +146,24 @@ class PlaybackPane(Vertical, can_focus=True):
         self.query_one("#playback-timeline", ControlTimeline).cursor = t
         reached = [markup_safe(one_line(n)) for n, s in zip(playback.stage_names, playback.stages[t]) if s]
         self.query_one("#playback-info", Static).update(
-            f"[b]{markup_safe(one_line(self.label))}[/b] · step {t + 1}/{playback.length} · {playback.controls[t]} · "
+            f"[b]{markup_safe(one_line(self.label))}[/b] · step {playback.step_number(t)}/{playback.total_steps} · "
+            f"{playback.controls[t]} · "
             f"{'success' if playback.success else 'no success'}\nstages reached: {', '.join(reached) or 'none'}"
         )
+
+    def clear(self, why: str) -> None:
+        """Nothing to play: ``why`` shown in its place."""
+        if self._player is not None:
+            self.action_play()
+        self.playback, self.label = None, ""
+        self.query_one("#review-wrist", CameraView).canvas.clear(why)
+        self.query_one("#review-scene", CameraView).canvas.clear("")
+        self.query_one("#playback-timeline", ControlTimeline).set_kinds([])
+        self.query_one("#playback-info", Static).update("")
+
+    @property
+    def playing(self) -> bool:
+        return self._player is not None
 
     def action_play(self) -> None:
         if self._player is not None:
@@ -126,11 +182,23 @@ class PlaybackPane(Vertical, can_focus=True):
 
 
 class ReviewScreen(Screen):
+    DEFAULT_CSS = """
+    #charts-top { height: 1fr; min-height: 17; }
+    #charts-top > * { width: 1fr; height: 100%; }
+    #review-kept { height: 7; }
+    #compare-views { height: 1fr; }
+    #compare-views PlaybackPane { width: 1fr; border: round $primary; }
+    #compare-views PlaybackPane:focus-within { border: round $accent; }
+    """
     BINDINGS = [
         Binding("1", "tab('sessions')", "Sessions"),
         Binding("2", "tab('rounds')", "Rounds"),
         Binding("3", "tab('episodes')", "Episodes"),
         Binding("4", "tab('playback')", "Playback"),
+        Binding("5", "tab('charts')", "Charts", show=False),
+        Binding("6", "tab('evaluations')", "Evaluations", show=False),
+        Binding("t", "next_teaching", "Next teaching episode", show=False),
+        Binding("p", "play_both", "Play both", show=False),
         Binding("ctrl+e", "export", "Export"),
         Binding("f5", "refresh", "Refresh", show=False),
         Binding("escape", "back", "Back"),
@@ -139,6 +207,10 @@ class ReviewScreen(Screen):
     HELP = (
         "Choose a session (enter) to see its rounds and episodes; choose an episode (enter) to "
         "play it back frame by frame. A damaged session says what is wrong in its row. "
+        "Charts (5) draws success per round with its 95% interval, the stages reached per round and the "
+        "training loss per epoch. Evaluations (6) lists the evaluation episodes each round kept (every 2nd "
+        "step): enter plays one beside a teaching episode of the same round (the demonstrations for "
+        "pre-training); t takes the round's next teaching episode, p plays both, space the focused one. "
         "Export writes the session's summary as Markdown, HTML, JSON or CSV."
     )
 
@@ -147,6 +219,8 @@ class ReviewScreen(Screen):
         self.initial = Path(session) if session else None
         self.sessions: list[SessionSummary] = []
         self.detail: SessionDetail | None = None
+        self.kept_headers: dict[tuple[int, int], KeptHeader | str] = {}
+        self.compared: tuple[KeptEvaluation, EpisodeSummary | None] | None = None
 
     def compose(self) -> ComposeResult:
         yield Static("[b]AIA Studio[/b] · review", id="review-title")
@@ -161,6 +235,17 @@ class ReviewScreen(Screen):
                 yield FittedTable(EPISODE_COLUMNS, id="review-episodes", cursor_type="row", zebra_stripes=True)
             with TabPane("Playback", id="playback"):
                 yield PlaybackPane(id="playback-pane")
+            with TabPane("Charts", id="charts"):
+                with VerticalScroll(id="charts-scroll"):
+                    with Horizontal(id="charts-top"):
+                        yield SuccessChart(id="success-chart")
+                        yield StageChart(id="stage-chart")
+                    yield LossChart(id="loss-chart")
+            with TabPane("Evaluations", id="evaluations"):
+                yield FittedTable(KEPT_COLUMNS, id="review-kept", cursor_type="row", zebra_stripes=True)
+                with Horizontal(id="compare-views"):
+                    yield PlaybackPane(placeholder="choose an evaluation episode (enter)", id="compare-eval")
+                    yield PlaybackPane(placeholder="", id="compare-teach")
         yield Footer()
 
     def on_mount(self) -> None:
@@ -265,7 +350,112 @@ class ReviewScreen(Screen):
                         str(e.n_cor) if e.round else "", cell), f"{e.round}:{e.index}")
 
         self.query_one("#review-episodes", FittedTable).show(lambda widths: list(rows(widths)))
+        self.query_one(SuccessChart).show(detail.rounds)
+        self.query_one(StageChart).show(detail.rounds, detail.stage_names)
+        self.query_one(LossChart).show(())
+        self.kept_headers = {}
+        self._show_kept()
+        self.read_learning(detail)
         self.query_one(TabbedContent).active = "rounds"
+
+    # -- what the policy learned ---------------------------------------------------------------
+
+    @work(thread=True, exclusive=True, group="learning")
+    def read_learning(self, detail: SessionDetail) -> None:
+        rounds = sorted({r.round for r in detail.rounds})
+        curves, problems = loss_curves(detail.summary.path, rounds)
+        kept: dict[tuple[int, int], KeptHeader | str] = {}
+        for k in detail.kept:
+            try:
+                kept[(k.round, k.index)] = kept_header(k)
+            except EpisodeFileError as exc:
+                kept[(k.round, k.index)] = exc.problem
+        self.post_message(LearningRead(detail.summary.path, curves, problems, kept))
+
+    def on_learning_read(self, message: LearningRead) -> None:
+        if self.detail is None or message.path != self.detail.summary.path:
+            return  # another session was opened meanwhile
+        self.query_one(LossChart).show(message.curves)
+        self.kept_headers = message.kept
+        self._show_kept()
+
+    def _show_kept(self) -> None:
+        kept = self.detail.kept if self.detail else ()
+
+        def rows(widths: list[int]):
+            for k in kept:
+                header = self.kept_headers.get((k.round, k.index))
+                where = ("pre" if k.round == 0 else str(k.round), f"episode {k.index}")
+                if isinstance(header, str):
+                    yield ((*where, Text(f"damaged: {one_line(header)}", "bold red"), "", "", ""), f"{k.round}:{k.index}")
+                elif header is None:
+                    yield ((*where, "…", "", "", ""), f"{k.round}:{k.index}")
+                else:
+                    yield ((*where, str(header.seed), "success" if header.success else "no success", str(header.length),
+                            str(header.frames)), f"{k.round}:{k.index}")
+
+        empty = [(("", Text("no evaluation episodes were kept in this session"), "", "", "", ""), None)]
+        self.query_one("#review-kept", FittedTable).show(lambda widths: list(rows(widths)) or empty)
+
+    @on(DataTable.RowSelected, "#review-kept")
+    def _kept_chosen(self, event: DataTable.RowSelected) -> None:
+        if self.detail is not None and event.cursor_row < len(self.detail.kept):
+            kept = self.detail.kept[event.cursor_row]
+            teaching = self.detail.teaching_episodes(kept.round)
+            self.load_comparison(kept, teaching[0] if teaching else None)
+
+    def action_next_teaching(self) -> None:
+        """The next teaching episode of the compared round beside its evaluation episode."""
+        if self.detail is None or self.compared is None or self.compared[1] is None:
+            return
+        kept, current = self.compared
+        teaching = self.detail.teaching_episodes(kept.round)
+        self.load_comparison(kept, teaching[(teaching.index(current) + 1) % len(teaching)])
+
+    @work(thread=True, exclusive=True, group="playback")
+    def load_comparison(self, kept: KeptEvaluation, teaching: EpisodeSummary | None) -> None:
+        try:
+            playback = load_kept_playback(kept)
+        except EpisodeFileError as exc:
+            self.post_message(PlaybackFailed(str(exc)))
+            return
+        teaching_playback, problem = None, None
+        if teaching is None:
+            problem = "no teaching episode in this round yet"
+        else:
+            try:
+                teaching_playback = load_playback(teaching.file)
+            except EpisodeFileError as exc:
+                problem = exc.problem
+        self.post_message(ComparisonLoaded(kept, playback, teaching, teaching_playback, problem))
+
+    def on_comparison_loaded(self, message: ComparisonLoaded) -> None:
+        self.compared = (message.kept, message.teaching)
+        self.query_one(TabbedContent).active = "evaluations"
+        policy = "pre-training" if message.kept.round == 0 else f"round {message.kept.round}"
+        evaluation = self.query_one("#compare-eval", PlaybackPane)
+        evaluation.border_title = f"evaluation · policy of {policy}"
+        evaluation.load(message.kept.label, message.playback)
+        teaching = self.query_one("#compare-teach", PlaybackPane)
+        if message.teaching_playback is not None and message.teaching is not None:
+            teaching.border_title = f"teaching: {one_line(message.teaching.label)}"
+            teaching.load(message.teaching.label, message.teaching_playback)
+        else:
+            teaching.border_title = "teaching"
+            teaching.clear(message.problem or "")
+            if message.teaching is not None:
+                self.notify(f"{one_line(message.teaching.label)}: {plain(message.problem)}",
+                            title="cannot play the teaching episode", severity="error", markup=False)
+        evaluation.focus()
+
+    def action_play_both(self) -> None:
+        """Play (or pause) the evaluation episode and the teaching episode together."""
+        panes = [p for p in (self.query_one("#compare-eval", PlaybackPane), self.query_one("#compare-teach", PlaybackPane))
+                 if p.playback is not None]
+        playing = any(p.playing for p in panes)
+        for pane in panes:
+            if pane.playing == playing:
+                pane.action_play()
 
     # -- episodes -------------------------------------------------------------------------------
 
@@ -284,7 +474,7 @@ class ReviewScreen(Screen):
 
     def on_playback_loaded(self, message: PlaybackLoaded) -> None:
         self.query_one(TabbedContent).active = "playback"
-        pane = self.query_one(PlaybackPane)
+        pane = self.query_one("#playback-pane", PlaybackPane)
         pane.load(message.label, message.playback)
         pane.focus()
 
@@ -295,7 +485,8 @@ class ReviewScreen(Screen):
 
     def action_tab(self, tab: str) -> None:
         self.query_one(TabbedContent).active = tab
-        target = {"sessions": "#review-sessions", "episodes": "#review-episodes", "playback": "#playback-pane"}
+        target = {"sessions": "#review-sessions", "episodes": "#review-episodes", "playback": "#playback-pane",
+                  "evaluations": "#review-kept"}
         if tab in target:
             self.query_one(target[tab]).focus()
 
