@@ -186,6 +186,7 @@ class ReviewScreen(Screen):
     #charts-top { height: 1fr; min-height: 17; }
     #charts-top > * { width: 1fr; height: 100%; }
     #review-kept { height: 7; }
+    #kept-detail { height: auto; max-height: 3; padding: 0 1; color: $text-muted; }
     #compare-views { height: 1fr; }
     #compare-views PlaybackPane { width: 1fr; border: round $primary; }
     #compare-views PlaybackPane:focus-within { border: round $accent; }
@@ -243,6 +244,7 @@ class ReviewScreen(Screen):
                     yield LossChart(id="loss-chart")
             with TabPane("Evaluations", id="evaluations"):
                 yield FittedTable(KEPT_COLUMNS, id="review-kept", cursor_type="row", zebra_stripes=True)
+                yield Static("", id="kept-detail")
                 with Horizontal(id="compare-views"):
                     yield PlaybackPane(placeholder="choose an evaluation episode (enter)", id="compare-eval")
                     yield PlaybackPane(placeholder="", id="compare-teach")
@@ -387,15 +389,37 @@ class ReviewScreen(Screen):
                 header = self.kept_headers.get((k.round, k.index))
                 where = ("pre" if k.round == 0 else str(k.round), f"episode {k.index}")
                 if isinstance(header, str):
-                    yield ((*where, Text(f"damaged: {one_line(header)}", "bold red"), "", "", ""), f"{k.round}:{k.index}")
+                    yield ((*where, "", Text("damaged", "bold red"), "", ""), f"{k.round}:{k.index}")
                 elif header is None:
                     yield ((*where, "…", "", "", ""), f"{k.round}:{k.index}")
                 else:
                     yield ((*where, str(header.seed), "success" if header.success else "no success", str(header.length),
                             str(header.frames)), f"{k.round}:{k.index}")
 
-        empty = [(("", Text("no evaluation episodes were kept in this session"), "", "", "", ""), None)]
-        self.query_one("#review-kept", FittedTable).show(lambda widths: list(rows(widths)) or empty)
+        table = self.query_one("#review-kept", FittedTable)
+        table.show(lambda widths: list(rows(widths)))
+        self._show_kept_detail(table.cursor_row)
+
+    @on(DataTable.RowHighlighted, "#review-kept")
+    def _kept_highlighted(self, event: DataTable.RowHighlighted) -> None:
+        self._show_kept_detail(event.cursor_row)
+
+    def _show_kept_detail(self, row: int) -> None:
+        """The highlighted kept episode's file, or in full why it is refused."""
+        kept = self.detail.kept if self.detail else ()
+        if not 0 <= row < len(kept):
+            self.query_one("#kept-detail", Static).update(
+                "no evaluation episodes were kept in this session (it was run before evaluations kept any, "
+                "or no round has been evaluated yet)" if self.detail else "choose a session first")
+            return
+        k = kept[row]
+        header = self.kept_headers.get((k.round, k.index))
+        where = f"{one_line(k.file.relative_to(self.detail.summary.path))}"
+        if isinstance(header, str):
+            text = Text(f"{where}: damaged: {one_line(header)}")
+        else:
+            text = Text(f"{where} · enter: play it beside a teaching episode of its round")
+        self.query_one("#kept-detail", Static).update(text)
 
     @on(DataTable.RowSelected, "#review-kept")
     def _kept_chosen(self, event: DataTable.RowSelected) -> None:
