@@ -144,3 +144,16 @@ def test_a_damaged_cached_kept_episode_is_run_again(tmp_path):
     assert all(load_episode(second.kept_eval_path(0, i)).success == load_episode(first.kept_eval_path(0, i)).success
                for i in range(2))
     assert [e["event"] for e in read_journal(second.path / "journal.jsonl").events][-1] == "finished"
+
+
+def test_a_session_started_from_a_base_shares_its_kept_round_0_episodes(tmp_path):
+    """A sweep's method sessions start from their seed's base: its kept episodes are linked too."""
+    from aia_engine.teach.sessions import create_from_base
+
+    base, _ = run(tmp_path / "base")
+    spec = spec_from_options("push_button", "aia", "typical", 0, 1, 2, 0, 2, 1, 2, 1)
+    cell = create_from_base(spec, tmp_path / "cell", base)
+    assert cell.state().evaluated[0]["kept_episodes"] == 2
+    for index in range(2):
+        assert cell.kept_eval_path(0, index).stat().st_ino == base.kept_eval_path(0, index).stat().st_ino
+        assert load_episode(cell.kept_eval_path(0, index)).info["round"] == 0

@@ -14,7 +14,7 @@ from aia_engine.data.atomic import TMP_MARK, fsync_dir, process_alive, temporary
 from aia_engine.data.journal import read_journal
 from aia_engine.data.locations import sessions_dir
 from aia_engine.data.safe_paths import read_regular
-from aia_engine.data.session import JOURNAL, Session, SessionError, SessionSpec
+from aia_engine.data.session import JOURNAL, Session, SessionError, SessionSpec, kept_eval_dir, kept_eval_file
 from aia_engine.teach.keyboard import DEADMAN_S, KeyboardTeacher
 from aia_engine.teach.methods import method
 from aia_engine.teach.simulated import SimulatedHuman, profile
@@ -89,8 +89,8 @@ def create_atomically(path: Path, fill: Callable[[Path], object]) -> Session:
 def create_from_base(spec: SessionSpec, path: Path, base: Session) -> Session:
     """A new session for ``spec`` that starts where ``base`` finished round 0.
 
-    The demonstrations, the round-0 checkpoint and its evaluation are ``base``'s files,
-    hard-linked (copied where a link cannot be made), and their journal events are repeated
+    The demonstrations, the round-0 checkpoint and its evaluation (with the evaluation episodes
+    it kept) are ``base``'s files, hard-linked (copied where a link cannot be made), and their journal events are repeated
     verbatim, so the loop finds round 0 done and starts at round 1: one pre-training serves
     every method taught from the same seed. A ``shared_round_0`` event names the base.
     """
@@ -115,6 +115,12 @@ def create_from_base(spec: SessionSpec, path: Path, base: Session) -> Session:
         for event in round0:
             relative = event.get("file") or event["checkpoint"]
             _link_or_copy(base.path / relative, tmp / relative)
+            kept = event.get("kept_episodes", 0) if event["event"] == "evaluated" else 0
+            if kept:
+                os.mkdir(tmp / kept_eval_dir(0))
+                for index in range(kept):
+                    _link_or_copy(base.path / kept_eval_file(0, index), tmp / kept_eval_file(0, index))
+                fsync_dir(tmp / kept_eval_dir(0))
         for sub in ("episodes", "checkpoints", "evals"):
             fsync_dir(tmp / sub)
         for event in round0:
