@@ -317,7 +317,7 @@ def _kept_episode(kept: KeptEvaluation, frames: bool) -> tuple[Episode, KeptHead
     length, every, index = (evaluation.get(k) for k in ("length", "every", "index"))
     whole = all(isinstance(v, int) and not isinstance(v, bool) for v in (length, every, index))
     if not whole or not 1 <= length <= limits.MAX_EPISODE_STEPS or not 1 <= every <= limits.MAX_EPISODE_STEPS:
-        raise EpisodeFileError(kept.file, f"its header's evaluation entry is not valid ({one_entry(evaluation)}): "
+        raise EpisodeFileError(kept.file, f"its header's evaluation entry is not valid ({_brief(evaluation)}): "
                                f"length and every must be whole numbers from 1 to {limits.MAX_EPISODE_STEPS}")
     if index != kept.index or episode.info.get("round") != kept.round:
         raise EpisodeFileError(kept.file, f"its header says round {episode.info.get('round')!r} episode {index}, "
@@ -329,7 +329,8 @@ def _kept_episode(kept: KeptEvaluation, frames: bool) -> tuple[Episode, KeptHead
     return episode, KeptHeader(int(episode.seed), bool(episode.success), length, every, episode.length)
 
 
-def one_entry(value: object, limit: int = 60) -> str:
+def _brief(value: object, limit: int = 60) -> str:
+    """A JSON value as a message quotes it, cut short if long."""
     text = json.dumps(value, default=str)
     return text if len(text) <= limit else text[:limit] + "…"
 
