@@ -5,6 +5,8 @@ standardises all of its data) -> evaluation (these three taken from the work cac
 aia_engine/policy/cache.py, when the same inputs were done before) -> for each round: K teaching
 episodes, each saved and journaled the moment it ends -> process, weight and aggregate
 everything so far -> fine-tune the previous round's policy -> evaluate -> next round.
+Each evaluation keeps its first few episodes, at half the frame rate, in the session for review
+(``evals/round_NN/``, docs/format.md).
 
 Every step is skipped when the journal says it was done, so a run killed at any moment and
 resumed finishes the same session without losing or repeating a journaled episode. Seeds are
