@@ -34,17 +34,26 @@ def fake_step(t: int):
 @pytest.mark.parametrize("length, every, steps", [(7, 3, [0, 3, 6]), (8, 3, [0, 3, 6, 7]), (1, 2, [0]),
                                                   (5, 1, [0, 1, 2, 3, 4])])
 def test_a_kept_episode_holds_every_nth_step_and_the_last(length, every, steps):
-    keeper = StepKeeper(every)
+    rendered = []  # the step of each scene frame rendered (an off-stride last one: after the loop)
+
+    def scene():
+        rendered.append(t)
+        return np.full((6, 8, 3), t, np.uint8)
+
+    keeper = StepKeeper(every, scene)
     for t in range(length):
-        keeper.add(t, *fake_step(t))
+        obs, result = fake_step(t)
+        keeper.before(t, obs)
+        keeper.after(t, obs, result)
     outcome = SimpleNamespace(seed=11, success=True, length=length)
     episode = keeper.episode("push_button", ("a", "b"), outcome, index=2)
     assert episode.frames[:, 0, 0, 0].tolist() == steps and episode.actions[:, 0].tolist() == [-t for t in steps]
     assert episode.scene_frames[:, 0, 0, 0].tolist() == steps and episode.stages[-1].tolist() == [length > 2, length > 5]
+    assert len(rendered) == len(steps)  # the scene is rendered on the kept steps only
     assert episode.info == {"evaluation": {"index": 2, "every": every, "length": length}}
     assert kept_steps(length, every) == steps  # the review's reader agrees
     with pytest.raises(ValueError, match="keep_every must be from 1 to 300"):
-        StepKeeper(0)
+        StepKeeper(0, scene)
 
 
 def test_keeping_episodes_changes_no_outcome_and_no_frame():
@@ -56,15 +65,16 @@ def test_keeping_episodes_changes_no_outcome_and_no_frame():
     assert kept.as_dict().keys() == plain.as_dict().keys() and len(kept.kept) == 1 and not plain.kept
     episode = kept.kept[0]
     assert episode.seed == plain.outcomes[0].seed and episode.success == plain.outcomes[0].success
-    assert episode.scene_frames is not None and episode.scene_frames.shape[1:] == (144, 192, 3)
+    assert episode.scene_frames is not None and episode.scene_frames.shape[1:] == (96, 128, 3)
     steps = kept_steps(plain.outcomes[0].length, 3)
     assert episode.length == len(steps)
     env = TaskEnv("push_button")  # no scene camera
     from aia_engine.policy.actor import OracleActor
 
     seen = {}
-    run_episode(env, OracleActor(env), plain.outcomes[0].seed,
-                lambda t, obs, result: seen.__setitem__(t, (obs.rgb.copy(), result.action.copy())))
+    watcher = SimpleNamespace(before=lambda t, obs: None,
+                              after=lambda t, obs, result: seen.__setitem__(t, (obs.rgb.copy(), result.action.copy())))
+    run_episode(env, OracleActor(env), plain.outcomes[0].seed, watcher)
     env.close()
     assert np.array_equal(episode.frames, np.stack([seen[t][0] for t in steps]))
     assert np.array_equal(episode.actions, np.stack([seen[t][1] for t in steps]))

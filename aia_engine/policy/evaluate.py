@@ -4,11 +4,10 @@ Workers are spawned (never forked), each with one torch thread and its own physi
 take seeds one at a time; results are gathered in seed order, so a run is reproducible whatever
 the number of workers.
 
-The first ``keep`` episodes can be kept for review (``EvalReport.kept``): they run in a second
-environment of the worker's that also renders the scene camera, and every ``keep_every``-th step
-of each (and its last) is recorded with both cameras. Rendering reads the scene and changes
-nothing in it, and the policy draws no random numbers, so a kept episode's outcome is the one it
-has when it is not kept.
+The first ``keep`` episodes can be kept for review (``EvalReport.kept``): every ``keep_every``-th
+step of each (and its last) is recorded with the wrist frame and a small scene-camera frame,
+rendered on those steps only. Rendering reads the scene and changes nothing in it, and the policy
+draws no random numbers, so a kept episode's outcome is the one it has when it is not kept.
 """
 
 from __future__ import annotations
@@ -100,64 +99,71 @@ _worker: dict = {}
 def _init_worker(task: str, checkpoint: str | None, keep_every: int = 1) -> None:
     import torch
 
-    from aia_engine.policy.actor import PolicyActor
+    from aia_engine.policy.actor import OracleActor, PolicyActor
     from aia_engine.policy.checkpoint import load_checkpoint
     from aia_engine.tasks.env import TaskEnv
 
     torch.set_num_threads(1)
     env = TaskEnv(task)
-    policy = None if checkpoint is None else PolicyActor(load_checkpoint(Path(checkpoint)))
-    _worker.update(task=task, env=env, policy=policy, keep_every=keep_every)
+    actor = OracleActor(env) if checkpoint is None else PolicyActor(load_checkpoint(Path(checkpoint)))
+    _worker.update(task=task, env=env, actor=actor, keep_every=keep_every)
 
 
-def _actor(env):
-    """The worker's policy, or the oracle of ``env`` where it evaluates the oracle."""
-    from aia_engine.policy.actor import OracleActor
-
-    return _worker["policy"] or OracleActor(env)
+KEPT_SCENE_SIZE = (128, 96)  # width, height of a kept episode's scene frames (the review shows them small)
 
 
 class StepKeeper:
     """Every ``every``-th step of an episode (counting from 0) and its last: the observation the
-    action was chosen on and the step's outcome."""
+    action was chosen on, the scene camera's view at that moment (``scene()`` renders it, only on
+    the kept steps: rendering costs as much as a physics step), and the step's outcome. The last
+    step, where it is off the stride, gets the scene as the episode ended."""
 
-    def __init__(self, every: int) -> None:
+    def __init__(self, every: int, scene: Callable[[], np.ndarray]) -> None:
         if not 1 <= every <= limits.MAX_EPISODE_STEPS:
             raise ValueError(f"keep_every must be from 1 to {limits.MAX_EPISODE_STEPS}, got {every}")
-        self.every = every
+        self.every, self.scene = every, scene
         self.kept: list[tuple] = []
         self.last: tuple | None = None
+        self._view: np.ndarray | None = None
 
-    def add(self, step: int, obs, result) -> None:
-        self.last = (obs, result)
-        if step % self.every == 0:
+    def before(self, step: int, obs) -> None:
+        self._view = self.scene() if step % self.every == 0 else None
+
+    def after(self, step: int, obs, result) -> None:
+        self.last = (obs, self._view, result)
+        if self._view is not None:
             self.kept.append(self.last)
 
     def episode(self, task: str, stage_names, outcome: "EpisodeOutcome", index: int) -> Episode:
-        steps = self.kept if self.kept[-1] is self.last else [*self.kept, self.last]
+        steps = self.kept
+        if self.kept[-1] is not self.last:
+            obs, _, result = self.last
+            steps = [*self.kept, (obs, self.scene(), result)]
         n = len(steps)
         return Episode(
             task=task, seed=outcome.seed,
-            frames=np.stack([obs.rgb for obs, _ in steps]),
-            scene_frames=np.stack([obs.scene for obs, _ in steps]),
-            proprio=np.stack([obs.proprio for obs, _ in steps]),
-            actions=np.stack([result.action for _, result in steps]),
+            frames=np.stack([obs.rgb for obs, _, _ in steps]),
+            scene_frames=np.stack([scene for _, scene, _ in steps]),
+            proprio=np.stack([obs.proprio for obs, _, _ in steps]),
+            actions=np.stack([result.action for _, _, result in steps]),
             source=np.full(n, Source.AGENT, np.uint8), feedback=np.full(n, Feedback.GOOD, np.uint8),
-            stages=np.stack([result.stages for _, result in steps]),
+            stages=np.stack([result.stages for _, _, result in steps]),
             stage_names=tuple(stage_names), success=outcome.success,
             info={"evaluation": {"index": index, "every": self.every, "length": outcome.length}},
         )
 
 
-def run_episode(env, actor, seed: int, on_step: Callable | None = None) -> EpisodeOutcome:
-    """One episode; ``on_step(step, observation, result)`` sees each step."""
+def run_episode(env, actor, seed: int, keeper: StepKeeper | None = None) -> EpisodeOutcome:
+    """One episode; ``keeper`` sees each step before and after it is taken."""
     obs = env.reset(seed)
     actor.reset()
     result = None
     for step in range(env.max_steps):
+        if keeper:
+            keeper.before(step, obs)
         result = env.step(actor.act(obs))
-        if on_step:
-            on_step(step, obs, result)
+        if keeper:
+            keeper.after(step, obs, result)
         obs = result.observation
         if result.done:
             break
@@ -165,25 +171,22 @@ def run_episode(env, actor, seed: int, on_step: Callable | None = None) -> Episo
 
 
 def _run_seed(job: tuple[int, int, bool]) -> tuple[EpisodeOutcome, Episode | None]:
-    """Episode ``index`` of an evaluation on ``seed``; kept (with both cameras) when ``keep``."""
+    """Episode ``index`` of an evaluation on ``seed``; kept (with the scene camera) when ``keep``."""
     index, seed, keep = job
+    env, actor = _worker["env"], _worker["actor"]
     if not keep:
-        env = _worker["env"]
-        return run_episode(env, _actor(env), seed), None
-    if "scene_env" not in _worker:
-        from aia_engine.tasks.env import TaskEnv
+        return run_episode(env, actor, seed), None
+    if "scene" not in _worker:
+        from aia_engine.sim.camera import SceneCamera
 
-        _worker["scene_env"] = TaskEnv(_worker["task"], scene_camera=True)
-    env = _worker["scene_env"]
-    keeper = StepKeeper(_worker["keep_every"])
-    outcome = run_episode(env, _actor(env), seed, keeper.add)
+        _worker["scene"] = SceneCamera(env.world, KEPT_SCENE_SIZE)  # the world's client outlives its resets
+    keeper = StepKeeper(_worker["keep_every"], lambda: _worker["scene"].render().rgb)
+    outcome = run_episode(env, actor, seed, keeper)
     return outcome, keeper.episode(_worker["task"], env.stage_names, outcome, index)
 
 
 def _close_worker() -> None:
-    for name in ("env", "scene_env"):
-        if name in _worker:
-            _worker[name].close()
+    _worker.pop("env").close()
     _worker.clear()
 
 
@@ -217,7 +220,7 @@ def evaluate(
         raise ValueError(f"episodes must be from 1 to {limits.MAX_EVAL_EPISODES}, got {episodes}")
     if not 0 <= keep <= episodes:
         raise ValueError(f"keep must be from 0 to the {episodes} episodes, got {keep}")
-    StepKeeper(keep_every)  # checks the stride before any worker starts
+    StepKeeper(keep_every, lambda: None)  # checks the stride before any worker starts
     seeds = [eval_seed(seed, i) for i in range(episodes)]
     clash = sorted(set(seeds) & set(exclude_seeds))
     if clash:
