@@ -1,4 +1,5 @@
-"""The engine process: one teaching session, streamed to one terminal app.
+"""The engine process: one teaching session, streamed to one terminal app
+(docs/architecture.md, Processes).
 
     python -m aia_engine.server --socket PATH --task TASK --method METHOD [options]
     python -m aia_engine.server --socket PATH --resume SESSION
