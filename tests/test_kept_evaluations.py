@@ -13,11 +13,13 @@ import pytest
 
 from aia_engine.data.episode import load_episode
 from aia_engine.data.journal import read_journal
+from aia_engine.data.session import SessionSpec
 from aia_engine.policy.cache import WorkCache
 from aia_engine.policy.evaluate import StepKeeper, evaluate, run_episode
 from aia_engine.tasks.env import TaskEnv
 from aia_engine.teach.loop import Progress, run_session
-from aia_engine.teach.sessions import create_session, simulated_teacher, spec_from_options
+from aia_engine.teach.sessions import create_session
+from aia_engine.teach.simulated import teacher_for
 from aia_tui.sessions import kept_steps
 
 RECORD_FIELDS = ["episodes", "episodes_per_second", "interval95", "mean_length", "outcomes", "seconds",
@@ -89,14 +91,16 @@ def test_kept_episodes_come_back_from_worker_processes_alike():
 
 
 def make_session(path, seed=0):
-    spec = spec_from_options("push_button", "ceil", "typical", 0, 1, 2, seed, 2, 1, 2, 1)
+    spec = SessionSpec(task="push_button", method="ceil", teacher="typical", rounds=0, episodes_per_round=1,
+                       initial_demos=2, seed=seed, eval_episodes=2, eval_workers=1, pretrain_updates=2,
+                       finetune_epochs=1)
     return create_session(spec, path)
 
 
 def run(path, **options):
     messages = []
     session = make_session(path, **options)
-    run_session(session, simulated_teacher(session.spec), Progress(message=messages.append))
+    run_session(session, teacher_for(session.spec), Progress(message=messages.append))
     return session, messages
 
 
@@ -161,7 +165,9 @@ def test_a_session_started_from_a_base_shares_its_kept_round_0_episodes(tmp_path
     from aia_engine.teach.sessions import create_from_base
 
     base, _ = run(tmp_path / "base")
-    spec = spec_from_options("push_button", "aia", "typical", 0, 1, 2, 0, 2, 1, 2, 1)
+    spec = SessionSpec(task="push_button", method="aia", teacher="typical", rounds=0, episodes_per_round=1,
+                       initial_demos=2, seed=0, eval_episodes=2, eval_workers=1, pretrain_updates=2,
+                       finetune_epochs=1)
     cell = create_from_base(spec, tmp_path / "cell", base)
     assert cell.state().evaluated[0]["kept_episodes"] == 2
     for index in range(2):
