@@ -466,10 +466,15 @@ def test_a_sweep_run_a_few_tasks_at_a_time_keeps_the_cells_of_earlier_runs():
     assert merged_cells([], [cell("a", 0)]) == [cell("a", 0)]
 
 
-def test_costs_count_each_phase_once_where_it_ran(tiny_local):
+def test_costs_count_each_phase_once_where_it_ran(tiny_local, tmp_path, capsys):
     from aia_engine.bench.sweep.cost import PHASES, sweep_costs
 
     _, directory, _ = tiny_local
+    assert main(["bench", "cost", str(directory), "--json", str(tmp_path / "cost.json")]) == 0
+    said = capsys.readouterr().out
+    assert "median base bc (n=1)" in said and "median cell ceil (n=1)" in said
+    assert json.loads((tmp_path / "cost.json").read_text()) == sweep_costs(directory)
+    assert main(["bench", "cost", str(tmp_path / "nothing")]) != 0
     costs = sweep_costs(directory)
     assert sorted(costs["median_base"]) == ["aia", "bc"] and costs["median_base"]["bc"]["n"] == 1
     # aia-trunc-10's result is a copy of AIA's: no session, no cost of its own.

@@ -9,8 +9,8 @@ from pathlib import Path
 
 from aia_engine import limits
 from aia_engine.cli.common import (
-    CliError, _all_tasks, _paper_results, _write_json, console, count, err_console, method_name, output_file,
-    seed_int, task_name, teacher_name,
+    CliError, _all_tasks, _paper_results, _write_json, console, count, err_console, literal, method_name,
+    output_file, seed_int, task_name, teacher_name,
 )
 from aia_engine.data.session import SessionSpec
 
@@ -338,6 +338,20 @@ def cmd_bench_archive(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_cost(args: argparse.Namespace) -> int:
+    from aia_engine.bench.sweep.cost import PHASES, sweep_costs
+
+    _require_sweep_dirs([args.sweep_dir])
+    costs = sweep_costs(Path(args.sweep_dir))
+    for kind, rows in (("base", costs["median_base"]), ("cell", costs["median_cell"])):
+        for name, m in rows.items():
+            parts = ", ".join(f"{phase} {m[phase]:.0f} s" for phase in PHASES if m[phase])
+            console.print(f"median {kind} {literal(name)} (n={m['n']}): {m['total']:.0f} s ({parts})")
+    console.print(f"total {costs['total_seconds'] / 3600:.2f} h of session time")
+    _write_json(args.json, costs)
+    return 0
+
+
 def cmd_bench_scaling(args: argparse.Namespace) -> int:
     from aia_engine.bench.sweep.config import SweepConfigError
     from aia_engine.bench.sweep.executors import import_ray
@@ -453,6 +467,11 @@ def _add_sweep_parsers(bench_sub: argparse._SubParsersAction) -> None:
     arc.add_argument("--out", required=True,
                      help="where the manifests and each finished cell's result.json and log go")
     arc.set_defaults(func=cmd_bench_archive)
+
+    cost = bench_sub.add_parser("cost", help="where a sweep's time went: each phase of every base and cell")
+    cost.add_argument("sweep_dir", metavar="SWEEPDIR", help="the sweep directory (not an archive: it reads the sessions)")
+    cost.add_argument("--json", type=output_file, help="also write every figure to this JSON file")
+    cost.set_defaults(func=cmd_bench_cost)
 
     pre = bench_sub.add_parser("presets", help="the sweep presets and their cell counts")
     pre.set_defaults(func=cmd_bench_presets)
