@@ -87,5 +87,5 @@ def test_the_app_imports_from_the_engine_only_the_protocol_cli_and_data_readers(
     assert done.returncode == 0, done.stderr
     engine = json.loads(done.stdout.strip().splitlines()[-1])
     allowed = ("aia_engine.protocol", "aia_engine.data", "aia_engine.errors", "aia_engine.text",
-               "aia_engine.limits", "aia_engine.cli", "aia_engine.halfblock", "aia_engine.stats")
+               "aia_engine.limits", "aia_engine.cli", "aia_engine.render", "aia_engine.stats")
     assert [m for m in engine if not m.startswith(allowed)] == []

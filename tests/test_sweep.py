@@ -486,6 +486,7 @@ def test_costs_count_each_phase_once_where_it_ran(tiny_local, tmp_path, capsys):
         # Round 0 is the base's: a cell never pays for it again.
         assert cell["demos"] == cell["pretraining"] == 0
         if cell["method"] != "bc":
-            assert cell["teaching"] > 0 and cell["retraining"] > 0 and cell["evaluation"] > 0
+            # (an evaluation copied from the work cache costs next to nothing here)
+            assert cell["teaching"] > 0 and cell["retraining"] > 0 and cell["evaluation"] >= 0
     assert costs["total_seconds"] == pytest.approx(
         sum(sum(v[k] for k in PHASES) for v in [*costs["bases"].values(), *costs["cells"].values()]), abs=0.5)

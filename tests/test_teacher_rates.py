@@ -104,9 +104,7 @@ def test_keyboard_rates_are_ceilings():
     assert KEY_STEP_M == pytest.approx(0.9 * 0.01)  # about 1 cm a step per held axis
     assert KEY_YAW_STEP_RAD == pytest.approx(0.9 * 0.04)
     assert KEY_STEP_M * CONTROL_HZ == pytest.approx(0.18)  # m/s
-    from aia_tui.components.teach import MOVE_STEP_M, YAW_STEP_RAD
-
-    assert (MOVE_STEP_M, YAW_STEP_RAD) == (KEY_STEP_M, KEY_YAW_STEP_RAD)  # what the app sends
+    # The app sends the step the engine's hello gives it (test_tui.py checks the moves it sends).
 
 
 def test_a_held_key_moves_the_hand_about_a_centimetre_a_step():

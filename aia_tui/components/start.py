@@ -121,6 +121,8 @@ class StartScreen(Screen):
         teacher = self.query_one("#teacher", Select)
         teacher.set_options([("you (keyboard)", KEYBOARD)] + [(f"scripted: {one_line(p)}", p) for p in catalog.profiles])
         teacher.value = self.defaults.get("teacher") if self.defaults.get("teacher") in catalog.profiles else KEYBOARD
+        if self.focused in (None, teacher):  # focus fell past the disabled lists: the form starts at its top
+            tasks.focus()
         self._describe()
 
     def _add_setting_fields(self, settings) -> None:
