@@ -61,9 +61,25 @@ def session_fingerprint(path: Path) -> dict:
     return out
 
 
+def one_training_thread() -> None:
+    """Train on one thread whatever a config asks: with two, the last bits of the weights hang
+    on how the CPU's kernels split a reduction between threads, which differs between machines
+    of one instruction set (other cache sizes); on one thread they are the same on each."""
+    import torch
+
+    set_threads = torch.set_num_threads
+    if getattr(set_threads, "pinned", False):
+        return
+    pinned = lambda _n: set_threads(1)  # noqa: E731
+    pinned.pinned = True
+    torch.set_num_threads = pinned
+
+
 def fingerprint(work: Path) -> dict:
     """Run the tiny session and the one-cell sweep under ``work`` and fingerprint both."""
     from aia_engine.cli import main
+
+    one_training_thread()
 
     os.environ["AIA_CACHE_DIR"] = str(work / "cache")  # computed here, never copied from elsewhere
     session = work / "session"
