@@ -269,7 +269,7 @@ class AiaApp(App[int]):
         if isinstance(screen, HelpScreen):
             return
         title = {StartScreen: "start", TeachScreen: "teach", ReviewScreen: "review"}.get(type(screen), "AIA Studio")
-        self.push_screen(HelpScreen(title, getattr(screen, "HELP", ""), key_actions(screen)))
+        self.push_screen(HelpScreen(title, getattr(screen, "HELP", ""), key_actions(screen, every=True)))
 
     def action_quit_confirm(self) -> None:
         if isinstance(self.screen, QuitScreen):

@@ -55,6 +55,15 @@ class SessionRead(Message):
 
 
 @dataclass
+class LastFrames(Message):
+    """A resumed session's newest saved frames, shown until the engine sends live ones."""
+
+    wrist: object  # np.ndarray (H, W, 3) uint8
+    scene: object | None
+    label: str
+
+
+@dataclass
 class SessionReadFailed(Message):
     path: Path
     text: str

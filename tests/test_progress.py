@@ -99,6 +99,7 @@ def test_a_mark_while_the_operator_is_in_control_is_refused_aloud(tmp_path):
         rec.status(control="agent")
         client.bad()
         rec.status(feedback="bad")  # a mark on the robot's step is taken, silently
+        rec.status(feedback="good")  # one press holds for the dead-man time, then lapses
         client.abort()
         rec.until(lambda m: m.type == "episode_done")
         client.quit()
@@ -106,7 +107,10 @@ def test_a_mark_while_the_operator_is_in_control_is_refused_aloud(tmp_path):
     warnings = [m.text for m in rec.of_type("log") if m.level == "warning"]
     assert len(warnings) == 2
     episode = load_episode(tmp_path / os.listdir(tmp_path)[0] / "episodes" / "r01_e00000.npz", frames=False)
-    assert list(episode.feedback[episode.source == Source.AGENT]).count(Feedback.BAD) == 1
+    agent = list(episode.feedback[episode.source == Source.AGENT])
+    marked = [i for i, f in enumerate(agent) if f == Feedback.BAD]
+    # one press: the steps of the 0.25 s latch at 20 Hz, one stretch
+    assert 1 <= len(marked) <= 6 and marked == list(range(marked[0], marked[0] + len(marked)))
     assert Feedback.BAD not in episode.feedback[episode.source == Source.TEACHER]
 
 

@@ -409,7 +409,7 @@ async def test_teach_screen_shows_everything_at_its_sizes(root, tmp_path, size):
         await pilot.pause(0.3)
         text = screen_text(app)
         for expected in ("wrist", "scene", "AGENT in control", "space take over", "round 1/2 · episode 1/2",
-                         "teaching · step 3", "correct trajectory", "grasp [b]block[/b]", "N_pos 4", "α 1.20",
+                         "step 3", "correct trajectory", "grasp [b]block[/b]", "N_pos 4", "α 1.20",
                          "█ agent", "space Take over"):
             assert expected in text, expected
         assert "\x1b" not in text
@@ -430,11 +430,11 @@ async def test_retraining_then_evaluation_then_the_scoreboard(root, tmp_path):
         client.emit(type="status", phase="training", round=1, total=15, paused=False, speed=1.0)
         client.emit(type="train_progress", round=1, epoch=3, epochs=15, loss=0.12345, val_loss=None)
         await pilot.pause(0.2)
-        assert "retraining · epoch 3/15" in screen_text(app) and "loss 0.1235" in screen_text(app)
+        assert "epoch 3/15" in screen_text(app) and "loss 0.1235" in screen_text(app)
         client.emit(type="status", phase="evaluating", round=1, total=4, paused=False, speed=1.0)
         client.emit(type="eval_progress", round=1, done=2, total=4)
         await pilot.pause(0.2)
-        assert "evaluating · 2/4 episodes" in screen_text(app)
+        assert "2/4 episodes" in screen_text(app)
         client.emit(type="round_done", round=1, record={"round": 1, "success_rate": 0.5, "stage_rates": [1.0, 0.75, 0.5]})
         await pilot.pause(0.2)
         text = screen_text(app)
@@ -607,7 +607,7 @@ async def test_review_lists_sessions_even_with_damaged_ones(root, tmp_path):
         await until(pilot, lambda: app.screen.detail is not None)
         await pilot.pause(0.2)
         text = screen_text(app)
-        for expected in ("Success per round", "pre", "50%", "Cumulative stage success", "grasp [b]block[/b]",
+        for expected in ("Success per round", "pre", "50%", "Stage success over rounds", "grasp [b]block[/b]",
                          "▃▅▇", "0.50"):
             assert expected in text, expected
         await pilot.press("3")
@@ -747,7 +747,7 @@ def test_review_in_a_real_terminal(tmp_path):
             wait_for(text)
         tmux("send-keys", "-t", name, "Enter")
         wait_for("Success per round")
-        wait_for("Cumulative stage success")
+        wait_for("Stage success over rounds")
         tmux("send-keys", "-t", name, "q")
         wait_for("Quit AIA Studio?")
         tmux("send-keys", "-t", name, "y")

@@ -115,7 +115,7 @@ async def test_resizing_during_a_teaching_episode_keeps_the_episode(root, tmp_pa
                 teach_screen = app.screen
                 assert tuple(teach_screen.size) == (width, height)
                 await pictures_fit(pilot, teach_screen)
-                await until(pilot, lambda: f"teaching · step {client.step - 1}" in screen_text(app))
+                await until(pilot, lambda: f" step {client.step - 1} " in screen_text(app))
                 assert_laid_out(teach_screen)
                 assert teach_screen.query_one("#views").region.right <= width
             else:

@@ -111,6 +111,8 @@ class Engine:
         self.cond = threading.Condition()
         self.operator = None  # the KeyboardOperator when the teacher is the keyboard
         self.episode: EpisodeView | None = None
+        self.figures: dict = {}  # the session's counts and alpha between episodes
+        self.refusing: str | None = None  # the mark the last step refused (a held key: each step)
         self.phase = {"phase": "starting", "round": 0, "total": 0}
         self.clock = PhaseClock(0)
         self.next_tick = 0.0
@@ -198,6 +200,7 @@ class Engine:
         # A resumed session's demonstrations start part-way: their first report says where.
         self.clock = PhaseClock(total, done_at_start=None if name == "demos" else 0)
         self.episode = None
+        self.figures = EpisodeView.session_figures(self.session)
         self._send_status()
         self._check_stop()
 
@@ -213,8 +216,9 @@ class Engine:
 
     def _on_step(self, record) -> None:
         applied = self.operator.applied_move(record) if self.operator else None
-        if record.refused_mark and self.operator:
-            self._reply("warning", refused_mark_text(record.refused_mark))
+        if record.refused_mark and self.operator and record.refused_mark != self.refusing:
+            self._reply("warning", refused_mark_text(record.refused_mark))  # once per held stretch
+        self.refusing = record.refused_mark
         self.episode.add(record, applied)
         episode, step = self.episode, self.episode.last_step
         self.writer.send(Step(round=episode.round, episode=episode.index,
@@ -230,6 +234,7 @@ class Engine:
         self.writer.send(EpisodeDone(round=round_, episode=index,
                                      summary=record_of(EpisodeSummary).convert(summary)))
         self.episode = None
+        self.figures = EpisodeView.session_figures(self.session)
         self.clock.report(index + 1)
         self._check_stop()
 
@@ -260,8 +265,7 @@ class Engine:
         with self.cond:
             status = {**self.phase, **progress, "paused": self.paused, "speed": self.speed}
         episode = self.episode  # the session thread may end it meanwhile
-        if episode is not None:
-            status.update(episode.status())
+        status.update(episode.status() if episode is not None else self.figures)
         self.writer.send(Status(**status))
 
     def _send_frame(self, camera: str, rgb, step: int) -> None:

@@ -25,6 +25,14 @@ class EpisodeView:
         demo_steps = sum(e.get("length", 0) for e in state.demos.values())
         return cls(round_, index, method(session.spec.method), base, demo_steps)
 
+    @classmethod
+    def session_figures(cls, session) -> dict:
+        """The session's counts and alpha with no episode in flight (between episodes, and
+        before the first one of a resumed session), for statuses that carry no episode."""
+        view = cls.start(session, 0, 0)
+        return {"counts": Counts(**view.base.as_dict()),
+                "alpha": alpha_for(view.method, view.base, view.demo_steps)}
+
     def add(self, record, applied_move: int | None) -> None:
         source, feedback = Source(record.source), Feedback(record.feedback)
         if source == Source.AGENT and feedback in (Feedback.GOOD, Feedback.BAD):

@@ -2,8 +2,11 @@
 
 Terminals send key presses but no key releases, so a motion key *latches* its motion for a
 short dead-man time (``deadman_s``); key repeat refreshes it, and once the key stops repeating
-the motion lapses: the robot never keeps moving on a stale key. Other events (take over,
-release, good, bad, abort) are delivered once, in order, never dropped.
+the motion lapses: the robot never keeps moving on a stale key. A good or bad mark latches the
+same way, so holding the key marks every step it is held, as CEILing marks while its key is
+down; a single press still marks the step it reaches, even one taken after the latch lapsed
+(a paused session). The newer of the two marks wins. Other events (take over, release,
+abort) are delivered once, in order, never dropped.
 
 Rates are CEILing's: a held key moves the hand ``KEY_STEP_M`` per control step along its axis
 (its keyboard's 0.9 times its environment's 0.01 m: 9 mm a step, 0.18 m/s at 20 Hz) and turns
@@ -22,7 +25,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from aia_engine.teach.events import Event, Move
+from aia_engine.teach.events import Bad, Event, Good, Move
 
 if TYPE_CHECKING:
     from aia_engine.tasks.env import TaskEnv
@@ -41,6 +44,8 @@ class KeyboardTeacher:
         self.inbox: queue.SimpleQueue[Event] = queue.SimpleQueue()
         self.motion: Move | None = None
         self.motion_until = 0.0
+        self.mark: Good | Bad | None = None
+        self.mark_until = 0.0
 
     def push(self, event: Event) -> None:
         """Thread-safe: called by whatever reads the keys."""
@@ -48,10 +53,12 @@ class KeyboardTeacher:
 
     def reset(self, env: TaskEnv, seed: int) -> None:
         self.motion = None
+        self.mark = None
 
     def events(self, env: TaskEnv, agent_action: np.ndarray, in_control: bool) -> list[Event]:
         now = self.clock()
         out: list[Event] = []
+        pressed: Good | Bad | None = None
         while True:
             try:
                 event = self.inbox.get_nowait()
@@ -59,10 +66,16 @@ class KeyboardTeacher:
                 break
             if isinstance(event, Move):
                 self.motion, self.motion_until = event, now + self.deadman_s
+            elif isinstance(event, (Good, Bad)):
+                self.mark, self.mark_until, pressed = event, now + self.deadman_s, event
             else:
                 out.append(event)
         if self.motion is not None and now <= self.motion_until:
             out.append(self.motion)
         else:
             self.motion = None
+        if pressed is not None or (self.mark is not None and now <= self.mark_until):
+            out.append(self.mark)
+        else:
+            self.mark = None
         return out

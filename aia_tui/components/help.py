@@ -16,7 +16,6 @@ from textual.screen import ModalScreen, Screen
 from textual.widgets import Static
 
 
-
 @dataclass(frozen=True)
 class KeyAction:
     keys: str  # as displayed, e.g. "w / ↑"
@@ -28,14 +27,26 @@ class KeyAction:
 _GENERIC = {b.action for b in Screen.BINDINGS if isinstance(b, Binding)}  # focus moves, copy: not ours
 
 
-def key_actions(screen: Screen) -> list[KeyAction]:
-    """The screen's (and the app's) bindings with a description, keys of one action together."""
+def _every_binding(screen: Screen):
+    """(key, binding, node) for every binding of the screen and the app, usable now or not: the
+    help lists the take-over key even between episodes, when the footer does not offer it."""
+    for node, bindings in screen._modal_binding_chain:
+        for key, binding in bindings:
+            yield key, binding, node
+
+
+def key_actions(screen: Screen, every: bool = False) -> list[KeyAction]:
+    """The screen's (and the app's) bindings with a description, keys of one action together:
+    those usable now (the command palette runs them), or ``every`` one (the help)."""
     grouped: dict[tuple[int, str], tuple[list[str], Binding, DOMNode]] = {}
-    for key, active in screen.active_bindings.items():
-        binding = active.binding
+    if every:
+        found = _every_binding(screen)
+    else:
+        found = ((key, a.binding, a.node) for key, a in screen.active_bindings.items())
+    for key, binding, node in found:
         if not binding.description or binding.action in _GENERIC:
             continue
-        keys, _, _ = grouped.setdefault((id(active.node), binding.action), ([], binding, active.node))
+        keys, _, _ = grouped.setdefault((id(node), binding.action), ([], binding, node))
         shown = screen.app.get_key_display(Binding(key, binding.action))
         if shown not in keys:
             keys.append(shown)

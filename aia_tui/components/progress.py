@@ -1,11 +1,17 @@
 """Where the session is: round and episode, and the phase in progress (demonstrations,
-teaching, retraining with its loss, evaluation) with a progress bar."""
+teaching, retraining with its loss, evaluation) with a bar, its count and an ETA.
+
+The engine's statuses and progress messages carry ``done``, ``total`` and ``eta_s`` for every
+long phase; the bar and the count come from those, never from a guess here.
+"""
 
 from __future__ import annotations
 
 from textual.app import ComposeResult
 from textual.containers import Vertical
 from textual.widgets import Label, ProgressBar
+
+from aia_engine.protocol import EvalProgress, Status, TrainProgress
 
 PHASE_NAMES = {
     "starting": "starting the engine",
@@ -14,6 +20,33 @@ PHASE_NAMES = {
     "training": "retraining",
     "evaluating": "evaluating",
 }
+
+
+def eta_text(seconds: float | None) -> str:
+    """"ETA 1:05", "ETA 1:02:07"; nothing while the engine cannot tell yet."""
+    if seconds is None or seconds != seconds or seconds < 0:
+        return ""
+    whole = int(round(seconds))
+    hours, rest = divmod(whole, 3600)
+    minutes, secs = divmod(rest, 60)
+    return f"ETA {hours}:{minutes:02d}:{secs:02d}" if hours else f"ETA {minutes}:{secs:02d}"
+
+
+def count_text(phase: str, done: int, total: int) -> str:
+    """The count under the phase's name; with the ETA it fits the side panel (28 columns)."""
+    if phase == "demos":
+        return f"{done}/{total} done"
+    if phase == "training":
+        return f"epoch {done}/{total}"
+    if phase == "evaluating":
+        return f"{done}/{total} episodes"
+    return f"{done}/{total}"
+
+
+def phase_name(phase: str, round_: int) -> str:
+    if phase == "training" and not round_:
+        return "pre-training on the demonstrations"
+    return PHASE_NAMES.get(phase, phase)
 
 
 class RoundProgress(Vertical):
@@ -25,6 +58,7 @@ class RoundProgress(Vertical):
     def compose(self) -> ComposeResult:
         yield Label("", id="where")
         yield Label("", id="phase")
+        yield Label("", id="count")
         yield ProgressBar(show_eta=False, id="phase-bar")
         yield Label("", id="loss")
 
@@ -42,39 +76,41 @@ class RoundProgress(Vertical):
         if (bar.progress, bar.total) != (progress, total):
             bar.update(total=total, progress=progress)
 
-    def _set(self, where: str, phase: str, progress: float | None, total: float | None) -> None:
-        self._label("where", where)
-        self._label("phase", phase)
-        if "training" not in phase:
+    def _phase(self, name: str, done: int, total: int, eta_s: float | None, phase: str) -> None:
+        parts = [count_text(phase, done, total)] if total else []
+        if eta := eta_text(eta_s):
+            parts.append(eta)
+        self._label("phase", name)
+        self._label("count", " · ".join(parts))
+        self._bar(min(done, total) if total else 0, total or None)
+
+    def show_status(self, m: Status) -> None:
+        where = f"round {m.round}/{self.rounds}" if m.round else "before round 1"
+        if m.phase != "training":
             self._label("loss", "")
-        self._bar(progress or 0, total)
-
-    def show_status(self, status: dict) -> None:
-        phase, round_ = status.get("phase", ""), status.get("round", 0)
-        where = f"round {round_}/{self.rounds}" if round_ else "pre-training"
-        if phase == "teaching" and "episode" in status:
-            episode = int(status["episode"]) + 1
+        if m.phase == "teaching" and m.episode is not None:
+            episode = m.episode + 1
             where += f" · episode {episode}/{self.episodes_per_round}"
-            self._set(where, f"teaching · step {status.get('step', 0)}", episode - 1, self.episodes_per_round or None)
-        elif phase in ("training", "evaluating", "demos"):
-            bar = self.query_one(ProgressBar)
-            name = "training on the demos" if phase == "training" and not round_ else PHASE_NAMES[phase]
-            self._set(where, name, bar.progress if bar.total == status.get("total") else 0,
-                      status.get("total") or None)
+            self._label("where", where)
+            self._label("phase", "teaching")
+            self._label("count", f"step {m.step or 0}")
+            self._bar(episode - 1, self.episodes_per_round or None)
+        elif m.phase in ("training", "evaluating", "demos"):
+            self._label("where", where)
+            self._phase(phase_name(m.phase, m.round), m.done, m.total, m.eta_s, m.phase)
         else:
-            self._set(where, PHASE_NAMES.get(phase, phase), 0, None)
+            self._label("where", where)
+            self._label("phase", PHASE_NAMES.get(m.phase, m.phase))
+            self._label("count", "")
+            self._bar(0, None)
 
-    def show_training(self, message: dict) -> None:
-        loss, val = message.get("loss"), message.get("val_loss")
-        verb = "retraining" if message.get("round") else "training"
-        self._label("phase", f"{verb} · epoch {message.get('epoch', 0)}/{message.get('epochs', '?')}")
-        text = f"loss {loss:.4f}" if isinstance(loss, (int, float)) else ""
-        if isinstance(val, (int, float)):
-            text += f" · val {val:.4f}"
+    def show_training(self, m: TrainProgress) -> None:
+        verb = "retraining" if m.round else "pre-training"
+        self._phase(verb, m.epoch, m.epochs, m.eta_s, "training")
+        text = f"loss {m.loss:.4f}"
+        if m.val_loss is not None:
+            text += f" · val {m.val_loss:.4f}"
         self._label("loss", text)
-        self._bar(message.get("epoch", 0), message.get("epochs") or None)
 
-    def show_evaluation(self, message: dict) -> None:
-        done, total = message.get("done", 0), message.get("total")
-        self._label("phase", f"evaluating · {done}/{total or '?'} episodes")
-        self._bar(done, total or None)
+    def show_evaluation(self, m: EvalProgress) -> None:
+        self._phase("evaluating", m.done, m.total, m.eta_s, "evaluating")

@@ -335,7 +335,7 @@ class ReviewScreen(Screen):
             Text("Success per round (evaluation)", style="bold"),
             rounds_table(detail.rounds, variables.get("success", "green")),
             Text(""),
-            Text("Cumulative stage success over rounds (Table II)", style="bold"),
+            Text("Stage success over rounds (Table II): a stage counts once all before it did", style="bold"),
             stages_table(detail.rounds, detail.stage_names, variables.get("accent", "cyan")),
         ) if detail.rounds else Text("no evaluated rounds yet")
         self.query_one("#rounds-chart", Static).update(chart)

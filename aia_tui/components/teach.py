@@ -40,16 +40,21 @@ from aia_engine.protocol import (
 from aia_tui.components.camera import CameraView, FrameCanvas
 from aia_tui.components.control import ControlBanner
 from aia_tui.components.counters import CountersPanel
+from aia_tui.components.learning import LossChart
 from aia_tui.components.progress import RoundProgress
 from aia_tui.components.scoreboard import StageScoreboard, percent
 from aia_tui.components.timeline import ControlTimeline
-from aia_tui.messages import SessionRead
+from aia_tui.messages import LastFrames, SessionRead
 from aia_tui.safe_text import markup_safe, one_line, plain
-from aia_tui.sessions import SessionReadError, control_kind, read_session
+from aia_tui.sessions import SessionReadError, control_kind, load_playback, read_session
 
 POLL_HZ = 30
 PANEL_HZ = 8
 EXPECT_S = 0.3  # how long a sent take-over/release outranks statuses of steps before it
+# Success can exceed the last stages: an episode that first moved the wrong way misses "correct
+# trajectory", so no later stage counts for it, yet it can still succeed (docs/tasks.md).
+STAGES_NOTE = "a stage counts once all before it did · success: the task's own check"
+REFUSAL_S = 2.0  # a held mark key in the operator's control is told why once per this time
 SPEEDS = (1.0, 0.5, 0.25, 0.1)
 SLOW_MOTION = 2  # m toggles between real time and SPEEDS[SLOW_MOTION]
 MOTIONS = {
@@ -62,7 +67,8 @@ MOTIONS = {
 
 class TeachScreen(Screen):
     BINDINGS = [
-        Binding("space", "toggle_control", "Take over", tooltip="Take over from the agent / hand control back"),
+        Binding("space", "take_over", "Take over", tooltip="Take over from the agent"),
+        Binding("space", "hand_back", "Hand back", tooltip="Hand control back to the agent"),
         Binding("w,up", "move('forward')", "Forward", show=False, tooltip="Move forward (+x)"),
         Binding("s,down", "move('back')", "Back", show=False, tooltip="Move back (-x)"),
         Binding("a,left", "move('left')", "Left", show=False, tooltip="Move left (+y)"),
@@ -72,8 +78,8 @@ class TeachScreen(Screen):
         Binding("q", "move('yaw_left')", "Yaw left", show=False, tooltip="Rotate the hand left (yaw +)"),
         Binding("e", "move('yaw_right')", "Yaw right", show=False, tooltip="Rotate the hand right (yaw -)"),
         Binding("g", "gripper", "Grip", tooltip="Open / close the gripper"),
-        Binding("plus,1", "good", "Good", tooltip="Mark what the agent does as good"),
-        Binding("minus,2,b", "bad", "Bad", tooltip="Mark what the agent does as bad"),
+        Binding("plus,1", "good", "Good", tooltip="Mark what the agent does as good (hold to mark a stretch)"),
+        Binding("minus,2,b", "bad", "Bad", tooltip="Mark what the agent does as bad (hold to mark a stretch)"),
         Binding("p", "pause", "Pause", tooltip="Pause / resume the session"),
         Binding("m", "slow_motion", "Slow", tooltip="Slow motion on / off"),
         Binding("left_square_bracket", "speed(-1)", "Slower", show=False, tooltip="Slower"),
@@ -84,7 +90,8 @@ class TeachScreen(Screen):
     HELP = (
         "The agent acts; when it goes wrong, press [b]space[/b] to take over, steer with the motion "
         "keys (hold a key: it repeats; let go and the arm stops within a quarter second), then "
-        "press [b]space[/b] again to hand back. Mark what the agent does good or bad at any time. "
+        "press [b]space[/b] again to hand back. Mark what the agent does good or bad while it is in "
+        "control: a mark holds while its key is held (key repeat), like a motion key. "
         "Each episode is saved the moment it ends; after each round the policy is retrained on "
         "your corrections and evaluated."
     )
@@ -94,6 +101,7 @@ class TeachScreen(Screen):
         self.options = options
         self.client = None
         self.session: str | None = resuming
+        self.resuming = resuming is not None
         self.hello: Hello | None = None
         self.status: Status | None = None
         self.control = "agent"
@@ -107,12 +115,16 @@ class TeachScreen(Screen):
         self._step_status: Status | None = None
         self._step_kinds: list[str] = []
         self._stopped_reported = False
+        self.running = False  # a teaching episode is in flight: only then can anyone take over
+        self._refused_at = -REFUSAL_S
+        self._offered: tuple | None = None  # what the footer last offered
 
     def compose(self) -> ComposeResult:
         yield Static("AIA Studio · starting the engine…", id="teach-title")
         with Horizontal(id="views"):
             yield CameraView("wrist (policy input)", id="wrist")
             yield CameraView("scene", id="scene")
+            yield LossChart(id="teach-loss")  # in the scene's place while the policy trains
             with Vertical(id="side"):
                 yield ControlBanner(id="control")
                 yield RoundProgress(id="progress")
@@ -126,7 +138,10 @@ class TeachScreen(Screen):
         yield Footer()
 
     def on_mount(self) -> None:
-        self.query_one("#scoreboard").border_title = "stages · now and per round"
+        scoreboard = self.query_one("#scoreboard")
+        scoreboard.border_title = "stages · now and per round"
+        scoreboard.border_subtitle = STAGES_NOTE
+        self.query_one(LossChart).border_title = "training loss per epoch"
         self.query_one("#counters").border_title = "feedback"
         self._show_control()
         self.set_interval(1 / POLL_HZ, self.poll)
@@ -186,17 +201,38 @@ class TeachScreen(Screen):
 
     @work(thread=True, exclusive=True, group="past-rounds")
     def _read_past_rounds(self, path: Path) -> None:
-        """A resumed session's scoreboard starts with the rounds it already evaluated."""
+        """A resumed session's scoreboard starts with the rounds it already evaluated, and its
+        cameras with the last frame it saved."""
         try:
-            self.post_message(SessionRead(read_session(path), {}))
+            detail = read_session(path)
         except SessionReadError:
-            pass  # a new session has none; a damaged one is the engine's to report
+            return  # a new session has none; a damaged one is the engine's to report
+        self.post_message(SessionRead(detail, {}))
+        if self.resuming and detail.episodes:
+            newest = detail.episodes[-1]
+            try:
+                playback = load_playback(newest.file)
+            except Exception:  # a damaged episode is the engine's (and review's) to report
+                return
+            where = "demonstration" if newest.round == 0 else f"round {newest.round} episode"
+            scene = playback.scene_frames[-1] if playback.scene_frames is not None else None
+            self.post_message(LastFrames(playback.frames[-1], scene, f"{where} {newest.index + 1}"))
 
     def on_session_read(self, message: SessionRead) -> None:
         scoreboard = self.query_one(StageScoreboard)
         for r in message.detail.rounds:
             if r.round not in scoreboard.rounds:
                 scoreboard.set_round(r.round, r.success_rate, r.stage_rates)
+
+    def on_last_frames(self, message: LastFrames) -> None:
+        shown = False
+        for camera, rgb in (("wrist", message.wrist), ("scene", message.scene)):
+            canvas = self.query_one(f"#{camera}", CameraView).canvas
+            if rgb is not None and canvas.picture is None:  # live frames came first: keep them
+                canvas.show(rgb)
+                shown = True
+        if shown:
+            self._log(f"resumed: the cameras show the last saved frame ({message.label})")
 
     def _on_status(self, m: Status) -> None:
         self.status = m
@@ -208,6 +244,9 @@ class TeachScreen(Screen):
             control = expected[0]  # this status is from a step before our take-over/release
         else:
             self._expected = None
+        self.running = teaching and m.episode is not None
+        if not self.running:
+            control = "agent"
         if control == "agent" and m.gripper is not None:
             self.gripper_open = m.gripper >= 0  # take over with the agent's grip, not a default
         self.control = control
@@ -218,8 +257,9 @@ class TeachScreen(Screen):
             self._paint_status(m)
 
     def _paint_status(self, m: Status) -> None:
-        self.query_one(RoundProgress).show_status(_shown(m))
-        if m.counts is not None:  # statuses between episodes carry none: keep the last figures
+        self.query_one(RoundProgress).show_status(m)
+        self._show_loss_chart(m.phase == "training")
+        if m.counts is not None:  # statuses before the session's first phase carry none
             episode = asdict(m.episode_counts) if m.episode_counts is not None else None
             self.query_one(CountersPanel).show(asdict(m.counts), episode, m.alpha, m.interventions)
         if m.phase == "teaching" and m.stages is not None:
@@ -246,6 +286,8 @@ class TeachScreen(Screen):
 
     def _on_episode_done(self, m: EpisodeDone) -> None:
         self._paint_panels()
+        self.running, self.control = False, "agent"
+        self._show_control()
         summary = m.summary
         outcome = "success" if summary.success else "no success"
         self._log(f"round {m.round} episode {m.episode + 1} saved: {outcome}, "
@@ -253,10 +295,20 @@ class TeachScreen(Screen):
         self.query_one(StageScoreboard).set_episode([bool(s) for s in summary.stages])
 
     def _on_train_progress(self, m: TrainProgress) -> None:
-        self.query_one(RoundProgress).show_training(_shown(m))
+        self.query_one(RoundProgress).show_training(m)
+        self.query_one(LossChart).add_train_progress(m.to_dict())
+        self._show_loss_chart(True)
 
     def _on_eval_progress(self, m: EvalProgress) -> None:
-        self.query_one(RoundProgress).show_evaluation(_shown(m))
+        self.query_one(RoundProgress).show_evaluation(m)
+
+    def _show_loss_chart(self, training: bool) -> None:
+        """While the policy trains no camera moves: the scene view gives its place to the loss
+        curve, every round's so far (pre-training is round 0)."""
+        chart = self.query_one(LossChart)
+        if chart.display != training:
+            chart.display = training
+            self.query_one("#scene", CameraView).display = not training
 
     def _on_round_done(self, m: RoundDone) -> None:
         record = m.record
@@ -281,7 +333,8 @@ class TeachScreen(Screen):
         text = "session finished" if m.complete else f"session stopped ({plain(m.reason)})"
         self._log(f"{text} · o: review it · ctrl+q: quit")
         self.notify(f"{text}. Press o to review it.", markup=False)
-        self.refresh_bindings()
+        self.running = False
+        self._show_control()
 
     def _log(self, text: str) -> None:
         self.query_one("#teach-log", Static).update(markup_safe(text), layout=False)
@@ -295,8 +348,14 @@ class TeachScreen(Screen):
         return self.options.get("teacher", KEYBOARD) == KEYBOARD
 
     def _show_control(self) -> None:
+        phase = self.status.phase if self.status is not None else "starting"
+        finished = self.finished is not None
         self.query_one(ControlBanner).show(self.control, self.interactive, self.paused, SPEEDS[self.speed_index],
-                                           self.gripper_open)
+                                           self.gripper_open, phase, self.running, finished)
+        offered = (self.control, self.running, self.interactive, finished)
+        if offered != self._offered:  # the footer offers what the keys do now
+            self._offered = offered
+            self.refresh_bindings()
 
     def _show_rates(self) -> None:
         views = list(self.query(CameraView))
@@ -312,10 +371,18 @@ class TeachScreen(Screen):
     # -- keys -----------------------------------------------------------------------------------
 
     def check_action(self, action: str, parameters: tuple) -> bool | None:
+        """What the footer offers follows the moment: take over only while the agent runs an
+        episode, hand back and the gripper only in the operator's control, nothing of an
+        episode's keys when none runs or a scripted teacher teaches."""
         if action == "open_review":
             return self.finished is not None
-        if action in ("toggle_control", "move", "gripper", "good", "bad", "abort"):
-            return self.interactive or None  # shown dimmed for a scripted teacher
+        if action in ("take_over", "hand_back", "move", "gripper", "good", "bad", "abort"):
+            if not (self.interactive and self.running and self.finished is None):
+                return False
+            if action == "take_over":
+                return self.control == "agent"
+            if action in ("hand_back", "move", "gripper"):
+                return self.control == "operator"
         return True
 
     def _send(self, command: str, *args) -> bool:
@@ -329,18 +396,17 @@ class TeachScreen(Screen):
         return True
 
     def _teaching(self) -> bool:
-        return self.status is not None and self.status.phase == "teaching" and self.interactive
+        return self.running and self.interactive
 
-    def action_toggle_control(self) -> None:
-        if not self._teaching():
-            self.notify("Take-overs work during teaching episodes.", severity="warning")
-            return
-        if self.control == "operator":
-            if self._send("release"):
-                self.control, self._expected = "agent", ("agent", time.monotonic() + EXPECT_S)
-        elif self._send("take_over"):
+    def action_take_over(self) -> None:
+        if self._teaching() and self.control == "agent" and self._send("take_over"):
             self.control, self._expected = "operator", ("operator", time.monotonic() + EXPECT_S)
-        self._show_control()
+            self._show_control()
+
+    def action_hand_back(self) -> None:
+        if self._teaching() and self.control == "operator" and self._send("release"):
+            self.control, self._expected = "agent", ("agent", time.monotonic() + EXPECT_S)
+            self._show_control()
 
     def action_move(self, motion: str) -> None:
         if self.control != "operator" or not self._teaching():
@@ -357,13 +423,25 @@ class TeachScreen(Screen):
         self._send("move", (0.0, 0.0, 0.0), 0.0, 1.0 if self.gripper_open else -1.0)
         self._show_control()
 
+    def _mark(self, mark: str) -> None:
+        """Each press and key repeat refreshes the engine's latch; the timeline shows the steps
+        it marked. In the operator's control nothing is sent: those steps are corrections."""
+        if not self._teaching():
+            return
+        if self.control == "operator":
+            now = time.monotonic()
+            if now - self._refused_at >= REFUSAL_S:
+                self._refused_at = now
+                self._log(f"{mark} mark not sent: marks label the agent's own steps, and you are in "
+                          "control; hand back (space) to mark what the agent does")
+            return
+        self._send(mark)
+
     def action_good(self) -> None:
-        if self._teaching() and self._send("good"):
-            self._log("marked good")
+        self._mark("good")
 
     def action_bad(self) -> None:
-        if self._teaching() and self._send("bad"):
-            self._log("marked bad")
+        self._mark("bad")
 
     def action_pause(self) -> None:
         if self._send("pause", not self.paused):
@@ -394,8 +472,3 @@ def _label(name: str, enum) -> int:
     """A source/feedback label, sent by its lower-case name."""
     return int(enum[name.upper()])
 
-
-def _shown(message: Message) -> dict:
-    """A message's fields that it has (not None), for the progress panel, which shows any phase's
-    from a mapping."""
-    return {k: v for k, v in message.to_dict().items() if v is not None}

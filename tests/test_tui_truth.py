@@ -1,0 +1,166 @@
+"""The teach screen tells the truth: every long phase has a bar that moves, its count and an
+ETA; the control panel and the footer follow the phase (nothing offers a take-over when no
+episode runs); a mark in the operator's control is refused, not echoed; the loss curve takes
+the scene's place while the policy trains; a resumed session shows its last saved frames and
+its feedback counts before its first step. Driven with Pilot against the fake engine client."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+from textual.widgets import ProgressBar
+
+from aia_tui.app import AiaApp
+from aia_tui.components.camera import CameraView
+from aia_tui.components.learning import LossChart
+from aia_tui.components.progress import eta_text
+from aia_tui.components.teach import TeachScreen
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_tui import CATALOG, make_app, screen_text, step, sync, teach, until  # noqa: E402
+from tui_fakes import FakeClient, make_session  # noqa: E402
+
+START = {"task": "pick_and_lift", "method": "aia", "teacher": "keyboard"}
+
+
+@pytest.fixture
+def root(tmp_path) -> Path:
+    FakeClient.instances.clear()
+    return tmp_path / "sessions"
+
+
+def footer_keys(app) -> dict[str, str]:
+    """What the footer offers now: action -> description (enabled ones only)."""
+    return {a.binding.action: a.binding.description for a in app.screen.active_bindings.values() if a.enabled}
+
+
+def log(app) -> str:
+    return str(app.screen.query_one("#teach-log").content)
+
+
+def bar(app) -> tuple[float, float | None]:
+    b = app.screen.query_one(ProgressBar)
+    return b.progress, b.total
+
+
+def test_eta_reads_minutes_and_hours_and_nothing_when_unknown():
+    assert [eta_text(s) for s in (None, float("nan"), -1, 0, 65.4, 3599.6, 3727)] == [
+        "", "", "", "ETA 0:00", "ETA 1:05", "ETA 1:00:00", "ETA 1:02:07"]
+
+
+@sync
+async def test_every_long_phase_moves_its_bar_with_its_count_and_eta(root, tmp_path):
+    app = make_app(root, tmp_path, start=START)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: FakeClient.instances and isinstance(app.screen, TeachScreen) and app.screen.client)
+        client = FakeClient.instances[-1]
+        for done in (0, 17):
+            client.emit(type="status", phase="demos", round=0, total=20, done=done, eta_s=95.0 if done else None)
+            await pilot.pause(0.2)
+        assert "recording demonstrations" in screen_text(app) and "17/20 done · ETA 1:35" in screen_text(app)
+        assert bar(app) == (17, 20)
+        client.emit(type="status", phase="training", round=0, total=167, done=0)
+        client.emit(type="train_progress", round=0, epoch=16, epochs=167, loss=0.5, done=16, total=167, eta_s=600.0)
+        await pilot.pause(0.2)
+        assert "pre-training" in screen_text(app) and "epoch 16/167 · ETA 10:00" in screen_text(app) and bar(app) == (16, 167)
+        client.emit(type="status", phase="evaluating", round=1, total=10, done=3, eta_s=42.0)
+        client.emit(type="eval_progress", round=1, done=4, total=10, eta_s=40.0)
+        await pilot.pause(0.2)
+        assert "4/10 episodes · ETA 0:40" in screen_text(app) and bar(app) == (4, 10)
+
+
+@sync
+async def test_the_control_panel_and_footer_follow_the_phase(root, tmp_path):
+    app = make_app(root, tmp_path, start=START)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: FakeClient.instances and isinstance(app.screen, TeachScreen) and app.screen.client)
+        client = FakeClient.instances[-1]
+        client.emit(type="status", phase="training", round=0, total=5, done=1)
+        await pilot.pause(0.3)
+        text = screen_text(app)
+        assert "NO EPISODE running" in text and "the policy trains" in text
+        assert "AGENT in control" not in text and "Take over" not in text
+        assert "take_over" not in footer_keys(app) and "bad" not in footer_keys(app)
+        await pilot.press("space", "b")
+        assert client.sent == []
+
+        client.begin_episode()
+        await step(pilot, client)
+        assert footer_keys(app)["take_over"] == "Take over" and "hand_back" not in footer_keys(app)
+        assert "space Take over" in screen_text(app)
+        await pilot.press("space")
+        await step(pilot, client)
+        keys = footer_keys(app)
+        assert keys["hand_back"] == "Hand back" and "take_over" not in keys and "gripper" in keys
+        assert "space Hand back" in screen_text(app) and "space Take over" not in screen_text(app)
+        await pilot.press("space")
+        await step(pilot, client)
+        assert [m["type"] for m in client.sent] == ["take_over", "release"]
+
+        client.end_episode()
+        client.emit(type="status", phase="evaluating", round=1, total=4, done=0)
+        await pilot.pause(0.3)
+        assert "NO EPISODE running" in screen_text(app) and "take_over" not in footer_keys(app)
+        client.emit(type="finished", session=str(client.session), complete=True, reason="finished")
+        client.alive = False
+        await pilot.pause(0.3)
+        text = screen_text(app)
+        assert "SESSION ENDED" in text and "AGENT in control" not in text and "Take over" not in text
+
+
+@sync
+async def test_a_mark_in_the_operators_control_is_refused_and_a_held_mark_sends_each_repeat(root, tmp_path):
+    app = make_app(root, tmp_path, start=START)
+    async with app.run_test(size=(100, 30)) as pilot:
+        client = await teach(pilot, app)
+        await step(pilot, client)
+        await pilot.press("b", "b", "b")  # a held key: the press and its repeats, each refreshes the latch
+        await step(pilot, client)
+        assert [m["type"] for m in client.sent] == ["bad", "bad", "bad"]
+        assert "marked" not in log(app)  # the timeline shows what the engine recorded
+        await pilot.press("space")
+        await step(pilot, client)
+        await pilot.press("b", "plus")
+        await step(pilot, client)
+        assert [m["type"] for m in client.sent] == ["bad", "bad", "bad", "take_over"]
+        assert "bad mark not sent" in log(app) and "hand back (space)" in log(app)
+
+
+@sync
+async def test_the_loss_curve_takes_the_scenes_place_while_the_policy_trains(root, tmp_path):
+    app = make_app(root, tmp_path, start=START)
+    async with app.run_test(size=(100, 30)) as pilot:
+        client = await teach(pilot, app)
+        await step(pilot, client)
+        chart, scene = app.screen.query_one(LossChart), app.screen.query_one("#scene", CameraView)
+        assert not chart.display and scene.display
+        client.emit(type="status", phase="training", round=1, total=3, done=0)
+        for epoch, loss in ((1, 0.9), (2, 0.6), (3, 0.5)):
+            client.emit(type="train_progress", round=1, epoch=epoch, epochs=3, loss=loss, done=epoch, total=3)
+        await pilot.pause(0.3)
+        assert chart.display and not scene.display and chart.region.area > 0
+        assert [c.train_loss for c in chart.curves if c.round == 1] == [(0.9, 0.6, 0.5)]
+        assert "training loss per epoch" in screen_text(app) and "r1: 3 epochs, 0.9000 → 0.5000" in screen_text(app)
+        client.begin_episode(round_=2)
+        await step(pilot, client)
+        assert not chart.display and scene.display
+
+
+@sync
+async def test_a_resumed_session_shows_its_last_frames_and_its_counts_before_its_first_step(root, tmp_path):
+    session = make_session(root, "paused", finished=False, evaluated=1)
+    app = AiaApp(sessions_dir=root, settings_path=tmp_path / "tui.json", catalog_loader=lambda: CATALOG,
+                 client_factory=FakeClient.factory(session), resume=session)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: FakeClient.instances and isinstance(app.screen, TeachScreen) and app.screen.client)
+        client = FakeClient.instances[-1]
+        # between episodes the engine's statuses carry the session's counts (aia_engine/engine/driver.py)
+        client.emit(type="status", phase="teaching", round=2, total=1, done=0,
+                    counts={"n_pos": 5, "n_neg": 2, "n_cor": 4, "f_cor": 0.3636}, alpha=0.8)
+        for camera in ("wrist", "scene"):
+            await until(pilot, lambda: app.screen.query_one(f"#{camera}", CameraView).canvas.picture is not None)
+        text = screen_text(app)
+        assert "N_pos 5" in text and "N_cor 4" in text and "α 0.80" in text
+        assert "last saved frame (round 1 episode 1)" in log(app)
