@@ -34,6 +34,19 @@ def private_config(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("AIA_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))  # no reuse between tests
 
 
+@pytest.fixture(scope="module")
+def module_cache_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("module-cache")
+
+
+@pytest.fixture
+def shared_work_cache(private_config, module_cache_dir, monkeypatch):
+    """One work cache for a module's tests, for modules whose tests all start the same session
+    and test what comes after round 0 (a protocol, a connection): the first computes round 0,
+    the others take it from the cache, bit for bit (tests/test_pretrain_cache.py shows it is)."""
+    monkeypatch.setenv("AIA_CACHE_DIR", str(module_cache_dir))
+
+
 @pytest.fixture
 def episode() -> Episode:
     return make_episode()

@@ -21,6 +21,8 @@ from aia_engine.cli import main
 from aia_engine.data.session import Session
 from aia_tui.client import EngineClient
 
+pytestmark = pytest.mark.usefixtures("shared_work_cache")  # round 0 once per module
+
 # Long enough that the engine never finishes by itself while a test talks to it: the first pause
 # holds it at the first teaching step until a quit or a lost connection stops it.
 SESSION = dict(task="push_button", method="aia", rounds=2, episodes_per_round=2, demos=1,

@@ -3,6 +3,7 @@ missed on other inputs, never trusted when damaged."""
 
 import json
 import os
+import shutil
 import threading
 
 import pytest
@@ -84,9 +85,27 @@ def test_a_second_session_gets_round_0_from_the_cache_bit_for_bit(tmp_path):
     assert second.eval_path(0).read_bytes() == first.eval_path(0).read_bytes()
 
 
+@pytest.fixture(scope="module")
+def base_run(tmp_path_factory):
+    """One session of the default settings and the cache it filled, made once for the cases
+    below; each case works on its own copy of that cache."""
+    root = tmp_path_factory.mktemp("base")
+    previous = os.environ.get(ENV_VAR)
+    os.environ[ENV_VAR] = str(root / "cache")
+    try:
+        return run(root / "a"), root / "cache"
+    finally:
+        if previous is None:
+            del os.environ[ENV_VAR]
+        else:
+            os.environ[ENV_VAR] = previous
+
+
 @pytest.mark.parametrize("change", [{"seed": 1}, {"updates": 3}, {"method_name": "aia"}])
-def test_another_seed_setting_or_standardisation_misses(tmp_path, change):
-    base = run(tmp_path / "a")
+def test_another_seed_setting_or_standardisation_misses(tmp_path, change, base_run, monkeypatch):
+    base, cache = base_run
+    shutil.copytree(cache, tmp_path / "cache")
+    monkeypatch.setenv(ENV_VAR, str(tmp_path / "cache"))
     other = run(tmp_path / "b", **change)
     assert trained0(other)["from_cache"] is False
     assert trained0(other)["cache_key"] != trained0(base)["cache_key"]

@@ -18,6 +18,8 @@ from aia_engine.engine.transport import EngineSetupError, listen
 from aia_engine.protocol import Message
 from aia_tui.client import EngineClient, EngineError
 
+pytestmark = pytest.mark.usefixtures("shared_work_cache")  # round 0 once per module
+
 TINY = dict(task="push_button", method="aia", rounds=1, episodes_per_round=1, demos=1,
             eval_episodes=1, workers=1, pretrain_updates=1, finetune_epochs=1)
 

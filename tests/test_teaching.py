@@ -18,15 +18,23 @@ from aia_engine.data.episode import load_episode
 from aia_engine.data.journal import read_journal
 from aia_engine.data.labels import Feedback, Source
 from aia_engine.data.lock import SessionLock, SessionLockedError
-from aia_engine.data.session import Session
+from aia_engine.data.session import Session, SessionSpec
 from aia_engine.tasks.env import TaskEnv
 from aia_engine.teach.methods import method, methods
 from aia_engine.teach.processing import build_training_set
 from aia_engine.teach.rollout import run_teaching_episode
+from aia_engine.teach.sessions import create_session
 from aia_engine.teach.simulated import PROFILES, SimulatedHuman
 
 TINY = ["--task", "push_button", "--rounds", "1", "--episodes-per-round", "2", "--demos", "2",
         "--eval-episodes", "2", "--workers", "1", "--pretrain-updates", "2", "--finetune-epochs", "1"]
+
+
+def created_session(tmp_path):
+    """A session as `aia run` creates it, before any work (what a lock or a version check needs)."""
+    spec = SessionSpec(task="push_button", method="bc", rounds=1, episodes_per_round=2, initial_demos=2,
+                       eval_episodes=2, eval_workers=1, pretrain_updates=2, finetune_epochs=1)
+    return create_session(spec, str(tmp_path / "s")).path
 
 
 def check_session(path, rounds=1, per_round=2, demos=2):
@@ -178,8 +186,7 @@ def test_sigkill_at_random_moments_then_resume_loses_and_repeats_nothing(tmp_pat
 
 
 def test_a_second_writer_is_refused_naming_the_holder(tmp_path):
-    path = tmp_path / "s"
-    assert main(["run", *TINY, "--method", "bc", "--session", str(path)]) == 0
+    path = created_session(tmp_path)
     with SessionLock(path):
         with pytest.raises(SessionLockedError, match=f"process {os.getpid()}"):
             SessionLock(path).acquire()
@@ -210,8 +217,7 @@ def test_resume_refuses_what_is_not_a_session(tmp_path, capsys):
 
 
 def test_resume_refuses_an_incompatible_version(tmp_path, capsys):
-    path = tmp_path / "s"
-    assert main(["run", *TINY, "--method", "bc", "--session", str(path)]) == 0
+    path = created_session(tmp_path)
     description = json.loads((path / "session.json").read_text())
     description["schema"] = 99
     (path / "session.json").write_text(json.dumps(description))
