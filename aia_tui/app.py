@@ -7,9 +7,12 @@ engine, reading sessions, encoding frames) runs in workers that report back by m
 
 from __future__ import annotations
 
+import os
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 
+from rich.console import COLOR_SYSTEMS
 from textual import events, work
 from textual.app import App
 from textual.binding import Binding
@@ -20,6 +23,7 @@ from aia_engine.data.locations import sessions_dir as default_sessions_dir
 from aia_engine.errors import AiaError
 from aia_engine.text import visible
 from aia_tui.catalog import load_catalog
+from aia_tui.colour import resolve as resolve_colours
 from aia_tui.components.camera import FrameCanvas
 from aia_tui.components.dialogs import EngineDiedScreen, QuitScreen, TooSmallScreen
 from aia_tui.components.help import HelpScreen, KeysProvider, key_actions
@@ -81,6 +85,8 @@ class AiaApp(App[int]):
         theme_dirs: list[Path] | None = None,
         client_factory=None,
         catalog_loader=load_catalog,
+        color: str | None = None,
+        environ: Mapping[str, str] | None = None,
     ) -> None:
         """``start``: the options of a session to start at once (else the start screen opens);
         ``review``: open the review screen (on a session when given a path); ``resume``: continue
@@ -111,6 +117,9 @@ class AiaApp(App[int]):
                 raise UnknownThemeError(theme, sorted(self.available_themes))
             name = DEFAULT_THEME if DEFAULT_THEME in self.available_themes else "textual-dark"
         self.theme = name
+        self.environ = os.environ if environ is None else environ
+        self.colours = resolve_colours(color or self.settings.color or "auto", self.environ)
+        self._apply_colours()
 
     def get_theme_variable_defaults(self) -> dict[str, str]:
         """Timeline colours for themes that do not set them (Textual's built-in ones)."""
@@ -182,11 +191,35 @@ class AiaApp(App[int]):
 
     def action_switch_graphics(self) -> None:
         self.graphics_mode = next_mode(self.graphics_mode, self.capabilities)
+        self._redraw_frames()
+        self.notify(f"graphics: {self.graphics_name()}")
+
+    def _redraw_frames(self) -> None:
         for screen in self.screen_stack:
             for canvas in screen.query(FrameCanvas):
                 canvas.forget_graphics()
                 canvas.redraw()
-        self.notify(f"graphics: {self.graphics_name()}")
+
+    # -- colours ----------------------------------------------------------------------------------
+
+    def _apply_colours(self) -> None:
+        """Textual draws through a Rich console that fixed its colour system from the
+        environment when the app was made; the operator's choice replaces it."""
+        self.console._color_system = COLOR_SYSTEMS[self.colours.system]
+
+    def set_colours(self, choice: str) -> None:
+        """The start screen's Colours setting: applied at once, remembered for next time."""
+        self.colours = resolve_colours(choice, self.environ)
+        self._apply_colours()
+        self._redraw_frames()
+        self.refresh(repaint=True)
+        self.screen.refresh(repaint=True)
+        if self.settings.color != choice:
+            self.settings.color = choice
+            try:
+                self.settings.save(self.settings_path)
+            except OSError as exc:
+                self.notify(f"could not remember the colours: {exc}", severity="warning", markup=False)
 
     # -- the engine -----------------------------------------------------------------------------
 
@@ -289,11 +322,11 @@ class AiaApp(App[int]):
         self.push_screen(QuitScreen(detail), answered)
 
 
-def _run(app_args: dict, graphics: str, theme: str | None) -> int:
+def _run(app_args: dict, graphics: str, theme: str | None, color: str | None) -> int:
     try:
         check_mode(graphics)
         capabilities = query_terminal() if graphics != "halfblock" else Capabilities()
-        app = AiaApp(graphics=graphics, theme=theme, capabilities=capabilities, **app_args)
+        app = AiaApp(graphics=graphics, theme=theme, capabilities=capabilities, color=color, **app_args)
     except AiaError as exc:
         print(f"aia: {exc}", file=sys.stderr)
         return 2
@@ -334,7 +367,7 @@ def farewell(app: AiaApp) -> str:
 
 
 def run_teach(task=None, method=None, teacher=None, graphics="auto", theme=None, sessions_dir=None, resume=None,
-              **options) -> int:
+              color=None, **options) -> int:
     """`aia teach`: the start screen, or straight into a session when task and method are given
     (or into the stopped session ``resume``).
 
@@ -345,9 +378,10 @@ def run_teach(task=None, method=None, teacher=None, graphics="auto", theme=None,
     start = {k: v for k, v in {"task": task, "method": method, "teacher": teacher or "keyboard"}.items() if v}
     start.update({k: v for k, v in options.items() if v is not None})
     return _run({"start": start, "sessions_dir": sessions_dir, "resume": Path(resume) if resume else None},
-                graphics, theme)
+                graphics, theme, color)
 
 
-def run_review(session=None, graphics="auto", theme=None, sessions_dir=None) -> int:
+def run_review(session=None, graphics="auto", theme=None, sessions_dir=None, color=None) -> int:
     """`aia review [SESSION]`: the sessions list, or that session's rounds. Returns the exit status."""
-    return _run({"review": Path(session) if session else True, "sessions_dir": sessions_dir}, graphics, theme)
+    return _run({"review": Path(session) if session else True, "sessions_dir": sessions_dir}, graphics, theme,
+                color)

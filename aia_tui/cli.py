@@ -21,8 +21,12 @@ from aia_engine.cli.common import (
     CliError, _write_json, add_spec_options, console, count, err_console, existing_dir, output_dir,
     positive_float, task_name,
 )
+from aia_tui.colour import CHOICES as COLOUR_CHOICES
 
 __all__ = ["build_parser", "main"]
+
+COLOR_HELP = ("truecolor, 256 or auto (COLORTERM decides; ssh does not forward it); "
+              "default: the one you chose last, else auto")
 
 
 def needs_terminal(command: str) -> int | None:
@@ -66,7 +70,7 @@ def cmd_teach(args: argparse.Namespace) -> int:
     options = {k: getattr(args, k) for k in (
         "rounds", "episodes_per_round", "demos", "eval_episodes", "workers", "pretrain_updates", "finetune_epochs", "seed")}
     return run_teach(task=args.task, method=args.method, teacher=args.teacher, graphics=args.graphics,
-                     theme=args.theme, sessions_dir=args.sessions_dir, resume=resume, **options)
+                     theme=args.theme, sessions_dir=args.sessions_dir, resume=resume, color=args.color, **options)
 
 
 def cmd_review(args: argparse.Namespace) -> int:
@@ -76,7 +80,8 @@ def cmd_review(args: argparse.Namespace) -> int:
         return refused
     from aia_tui.app import run_review
 
-    return run_review(session, graphics=args.graphics, theme=args.theme, sessions_dir=args.sessions_dir)
+    return run_review(session, graphics=args.graphics, theme=args.theme, sessions_dir=args.sessions_dir,
+                      color=args.color)
 
 
 def cmd_bench_latency(args: argparse.Namespace) -> int:
@@ -101,6 +106,7 @@ def add_app_parsers(sub: argparse._SubParsersAction) -> None:
     teach.add_argument("--resume", metavar="SESSION", help="continue this stopped session at once")
     teach.add_argument("--graphics", default="auto", help="auto | halfblock | sixel | kitty")
     teach.add_argument("--theme", help="a theme from themes/ (default: the one you chose last)")
+    teach.add_argument("--color", choices=COLOUR_CHOICES, help=COLOR_HELP)
     teach.add_argument("--sessions-dir", type=output_dir, help="where sessions live")
     teach.set_defaults(func=cmd_teach)
 
@@ -108,6 +114,7 @@ def add_app_parsers(sub: argparse._SubParsersAction) -> None:
     review.add_argument("session", nargs="?", help="a session directory (default: the list)")
     review.add_argument("--graphics", default="auto", help="auto | halfblock | sixel | kitty")
     review.add_argument("--theme", help="a theme from themes/")
+    review.add_argument("--color", choices=COLOUR_CHOICES, help=COLOR_HELP)
     review.add_argument("--sessions-dir", type=existing_dir, help="where sessions live")
     review.set_defaults(func=cmd_review)
 

@@ -14,6 +14,7 @@ import platformdirs
 from textual.theme import Theme
 
 from aia_engine.errors import AiaError
+from aia_tui.colour import CHOICES as COLOUR_CHOICES
 
 APP_NAME = "aia-studio"
 SETTINGS_FILE = "tui.json"
@@ -36,23 +37,27 @@ class UnknownThemeError(AiaError):
 @dataclass
 class Settings:
     theme: str | None = None
+    color: str | None = None  # auto | truecolor | 256 (aia_tui.colour)
 
     @classmethod
     def load(cls, path: Path) -> "Settings":
-        """The saved settings; a missing or damaged file gives the defaults (it is rewritten on
-        the next save)."""
+        """The saved settings; a missing or damaged file, or a damaged value, gives the defaults
+        (it is rewritten on the next save)."""
         try:
             data = json.loads(Path(path).read_text())
         except (OSError, ValueError):
             return cls()
-        theme = data.get("theme") if isinstance(data, dict) else None
-        return cls(theme=theme if isinstance(theme, str) else None)
+        if not isinstance(data, dict):
+            return cls()
+        theme, color = data.get("theme"), data.get("color")
+        return cls(theme=theme if isinstance(theme, str) else None,
+                   color=color if color in COLOUR_CHOICES else None)
 
     def save(self, path: Path) -> None:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
-        tmp.write_text(json.dumps({"theme": self.theme}, indent=2) + "\n")
+        tmp.write_text(json.dumps({"theme": self.theme, "color": self.color}, indent=2) + "\n")
         os.replace(tmp, path)
 
 

@@ -93,8 +93,12 @@ def root(tmp_path) -> Path:
     return tmp_path / "sessions"
 
 
+TRUECOLOR_TERMINAL = {"TERM": "xterm-256color", "COLORTERM": "truecolor"}
+
+
 def make_app(root: Path, tmp_path: Path, session: Path | None = None, **kwargs) -> AiaApp:
     session = session or make_session(root, "live", finished=False, evaluated=0)
+    kwargs.setdefault("environ", TRUECOLOR_TERMINAL)  # the screens never hang on the test's terminal
     return AiaApp(sessions_dir=root, settings_path=tmp_path / "tui.json", catalog_loader=lambda: CATALOG,
                   client_factory=FakeClient.factory(session), **kwargs)
 
@@ -677,7 +681,7 @@ async def test_themes_come_from_files_and_are_remembered(root, tmp_path):
     assert Settings.load(tmp_path / "tui.json").theme == "high-contrast"
     again = make_app(root, tmp_path)
     assert again.theme == "high-contrast"
-    assert json.loads((tmp_path / "tui.json").read_text()) == {"theme": "high-contrast"}
+    assert json.loads((tmp_path / "tui.json").read_text()) == {"theme": "high-contrast", "color": None}
 
 
 def test_unknown_theme_lists_the_valid_ones(root, capsys):

@@ -10,9 +10,13 @@ import sys
 from pathlib import Path
 
 import pytest
-from textual.widgets import ProgressBar
+from textual.widgets import ProgressBar, Select
 
 from aia_tui.app import AiaApp
+from aia_tui.cli import main
+from aia_tui.colour import Colours, UnknownColourError, hint, resolve
+from aia_tui.components.start import StartScreen
+from aia_tui.settings import Settings
 from aia_tui.components.camera import CameraView
 from aia_tui.components.learning import LossChart
 from aia_tui.components.progress import eta_text
@@ -38,6 +42,10 @@ def footer_keys(app) -> dict[str, str]:
 
 def log(app) -> str:
     return str(app.screen.query_one("#teach-log").content)
+
+
+def colour_hint(app) -> str:
+    return str(app.screen.query_one("#colour-hint").content)
 
 
 def bar(app) -> tuple[float, float | None]:
@@ -164,3 +172,52 @@ async def test_a_resumed_session_shows_its_last_frames_and_its_counts_before_its
         text = screen_text(app)
         assert "N_pos 5" in text and "N_cor 4" in text and "α 0.80" in text
         assert "last saved frame (round 1 episode 1)" in log(app)
+
+
+# -- colours --------------------------------------------------------------------------------------
+
+SSH_256 = {"TERM": "xterm-256color", "SSH_CONNECTION": "10.0.0.2 50000 10.0.0.1 22"}
+
+
+def test_auto_colours_read_colorterm_and_say_when_256_was_a_guess():
+    assert resolve("auto", {"COLORTERM": "truecolor", "TERM": "xterm-256color"}) == Colours("auto", "truecolor", False, False)
+    assert resolve("auto", {"COLORTERM": "24bit"}).system == "truecolor"
+    assert resolve("auto", {"TERM": "xterm-direct"}).system == "truecolor"
+    guessed = resolve("auto", SSH_256)
+    assert guessed == Colours("auto", "256", True, True)
+    assert "ssh does not forward COLORTERM" in hint(guessed) and "SendEnv COLORTERM" in hint(guessed)
+    assert "COLORTERM is not set" in hint(resolve("auto", {"TERM": "xterm-256color"}))
+    assert hint(resolve("256", SSH_256)) == "" and hint(resolve("truecolor", SSH_256)) == ""
+    with pytest.raises(UnknownColourError, match="valid: auto, truecolor, 256"):
+        resolve("16", {})
+
+
+@sync
+async def test_the_start_screen_says_it_guessed_256_and_its_colour_setting_is_applied_and_remembered(root, tmp_path):
+    app = make_app(root, tmp_path, environ=SSH_256)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
+        assert app.console.color_system == "256" and app.graphics_name() == "halfblock 256"
+        assert "256 colours guessed: ssh does not forward COLORTERM" in colour_hint(app)
+        assert "SendEnv COLORTERM" in screen_text(app)
+        app.screen.query_one("#colours", Select).value = "truecolor"
+        await pilot.pause(0.2)
+        assert app.console.color_system == "truecolor" and app.graphics_name() == "halfblock truecolor"
+        assert colour_hint(app) == ""
+    assert Settings.load(tmp_path / "tui.json").color == "truecolor"
+    again = make_app(root, tmp_path, environ=SSH_256)
+    assert again.colours.choice == "truecolor" and again.console.color_system == "truecolor"
+    chosen = make_app(root, tmp_path, environ=SSH_256, color="256")  # --color wins over the remembered one
+    assert chosen.console.color_system == "256"
+
+
+def test_a_damaged_colour_setting_falls_back_to_auto(tmp_path):
+    (tmp_path / "tui.json").write_text('{"theme": "dark", "color": "ultraviolet"}')
+    assert Settings.load(tmp_path / "tui.json") == Settings(theme="dark", color=None)
+
+
+def test_color_flag_refuses_an_unknown_value(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["teach", "--color", "16"])
+    assert info.value.code == 2
+    assert "argument --color: invalid choice: '16' (choose from 'auto', 'truecolor', '256')" in capsys.readouterr().err

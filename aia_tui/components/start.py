@@ -15,6 +15,7 @@ from textual.widgets import Button, DataTable, Footer, Label, Select, Static
 from aia_engine.data.session import KEYBOARD_TEACHER
 from aia_engine.protocol import SettingInfo
 from aia_tui.catalog import CatalogError
+from aia_tui.colour import hint as colour_hint
 from aia_tui.components.fields import CountField
 from aia_tui.components.tables import FittedTable
 from aia_tui.messages import CatalogFailed, CatalogLoaded, SessionsListed
@@ -22,6 +23,7 @@ from aia_tui.safe_text import markup_safe, one_line, plain
 from aia_tui.sessions import SessionSummary, list_sessions
 
 KEYBOARD = KEYBOARD_TEACHER
+COLOURS = [("auto (COLORTERM)", "auto"), ("truecolor", "truecolor"), ("256 colours", "256")]
 CAMERAS = [("wrist and scene", "both"), ("wrist only", "wrist")]  # the scene view is the operator's only
 NONE_KNOWN = ""  # the value of the Task and Method lists' placeholder, before (or without) the catalog
 LOADING = ("loading…", NONE_KNOWN)
@@ -78,8 +80,12 @@ class StartScreen(Screen):
                     yield Label("Cameras")
                     yield Select(CAMERAS, id="cameras", allow_blank=False, compact=True,
                                  value="wrist" if self.defaults.get("no_scene_camera") else "both")
+                    yield Label("Colours")
+                    yield Select(COLOURS, id="colours", allow_blank=False, compact=True,
+                                 value=self.app.colours.choice)
                     # The session settings follow, as the catalog describes them (on_catalog_loaded).
                 yield Static("", id="task-info")
+                yield Static(markup_safe(colour_hint(self.app.colours)), id="colour-hint")
                 yield Static("", id="start-problem")
                 yield Button("Start (ctrl+s)", id="start", variant="primary", compact=True)
             with Vertical(id="sessions-box") as box:
@@ -157,6 +163,12 @@ class StartScreen(Screen):
         self.query_one("#start-problem", Static).update(f"[b]Did not start:[/b] {markup_safe(problem)}")
 
     # -- the form -------------------------------------------------------------------------------
+
+    @on(Select.Changed, "#colours")
+    def _colours_changed(self, event: Select.Changed) -> None:
+        if event.value != self.app.colours.choice:
+            self.app.set_colours(str(event.value))
+        self.query_one("#colour-hint", Static).update(markup_safe(colour_hint(self.app.colours)))
 
     @on(Select.Changed)
     def _describe(self) -> None:
