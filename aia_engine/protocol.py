@@ -372,6 +372,7 @@ class SettingInfo:
     low: int
     high: int
     help: str
+    start_default: int | None = None  # the start screen's default, where it is not ``default``
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,9 @@ from textual.widgets import Footer, Select, TabbedContent
 from textual.widgets._select import SelectOverlay
 
 from aia_engine.data.labels import Feedback, Source
-from aia_engine.data.session import spec_fields
+from aia_engine.data.session import (
+    START_EPISODES_PER_ROUND, START_EVAL_EPISODES, START_PRETRAIN_UPDATES, SessionSpec, spec_fields,
+)
 from aia_engine.limits import MAX_ROUNDS
 from aia_engine.teach.keyboard import KEY_STEP_M
 from aia_tui.app import AiaApp, run_review, run_teach
@@ -263,8 +265,9 @@ async def test_start_screen_starts_a_session_with_the_form(root, tmp_path):
         await until(pilot, lambda: FakeClient.instances)
         assert FakeClient.instances[-1].options == {
             "demos": 3, "sessions_dir": str(root), "task": "pick_and_lift", "method": "aia",
-            "teacher": "keyboard", "rounds": 4, "episodes_per_round": 10, "seed": 0, "eval_episodes": 50,
-            "workers": 2, "pretrain_updates": 500, "finetune_epochs": 15}
+            "teacher": "keyboard", "rounds": 4, "episodes_per_round": START_EPISODES_PER_ROUND, "seed": 0,
+            "eval_episodes": START_EVAL_EPISODES, "workers": 2, "pretrain_updates": START_PRETRAIN_UPDATES,
+            "finetune_epochs": 15}
         assert isinstance(app.screen, TeachScreen)
 
 
@@ -298,6 +301,9 @@ async def test_every_session_setting_is_on_the_start_screen_with_the_schemas_ran
             if f.name in fields:
                 assert (fields[f.name].low, fields[f.name].high) == f.metadata["range"], f.name
         assert fields["initial_demos"].value == "4"  # `aia teach --demos 4`
+        # the start screen's own defaults where the protocol's would keep the operator waiting
+        assert fields["pretrain_updates"].value == str(START_PRETRAIN_UPDATES) != str(SessionSpec.pretrain_updates)
+        assert fields["eval_episodes"].value == str(START_EVAL_EPISODES) != str(SessionSpec.eval_episodes)
         assert fields["seed"].value == "0" and fields["seed"].count == 0  # a seed may be 0
         assert fields["rounds"].accepts("0") and not fields["episodes_per_round"].accepts("0")
         assert not fields["rounds"].accepts(str(MAX_ROUNDS + 1))
@@ -310,7 +316,8 @@ async def test_every_session_setting_is_on_the_start_screen_with_the_schemas_ran
         await until(pilot, lambda: FakeClient.instances)
         options = FakeClient.instances[-1].options
     assert options == {"task": "pick_and_lift", "method": "aia", "teacher": "keyboard", "sessions_dir": str(root),
-                       "rounds": 3, "episodes_per_round": 10, "demos": 4, "seed": 12, "eval_episodes": 7,
+                       "rounds": 3, "episodes_per_round": START_EPISODES_PER_ROUND, "demos": 4, "seed": 12,
+                       "eval_episodes": 7,
                        "workers": 2, "pretrain_updates": 60, "finetune_epochs": 15, "no_scene_camera": True}
 
 

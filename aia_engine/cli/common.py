@@ -150,7 +150,8 @@ def spec_settings() -> tuple[SettingInfo, ...]:
     start screen's fields): label, option, default, range and help."""
     return tuple(
         SettingInfo(name=f.name, label=f.metadata["label"], option=spec_option(f.name), default=f.default,
-                    low=f.metadata["range"][0], high=f.metadata["range"][1], help=f.metadata["help"])
+                    low=f.metadata["range"][0], high=f.metadata["range"][1], help=f.metadata["help"],
+                    start_default=f.metadata.get("start"))
         for f in spec_fields() if "range" in f.metadata
     )
 

@@ -56,14 +56,27 @@ class SessionError(AiaError):
     pass
 
 
+# The start screen's defaults where the protocol's would keep an operator waiting: 20
+# demonstrations, 500 updates and 50 evaluation episodes take about 11 minutes before the first
+# teaching episode on 2 cores; these take under 2 (measured in docs/results/README.md).
+START_DEMOS = 5
+START_PRETRAIN_UPDATES = 80
+START_EVAL_EPISODES = 10
+START_EPISODES_PER_ROUND = 5
+
 KEYBOARD_TEACHER = "keyboard"  # the operator at the keyboard; every other teacher is a simulated profile
 
 
-def _count(default: int, low: int, high: int, label: str, help: str, option: str | None = None) -> Field:
+def _count(default: int, low: int, high: int, label: str, help: str, option: str | None = None,
+           start: int | None = None) -> Field:
     """A whole-number setting from ``low`` to ``high``; ``label`` names it on the start screen,
     ``option`` is the command-line option that sets it where that is not named as the field
-    (``--demos`` sets initial_demos)."""
-    return field(default=default, metadata={"range": (low, high), "label": label, "help": help, "option": option})
+    (``--demos`` sets initial_demos). ``default`` is the paper's protocol (`aia run`, sweeps);
+    ``start``, where given, the start screen's default instead: an operator at the keyboard
+    should see the first teaching episode within 2 minutes of Start on a 2-core machine
+    (README, "The first ten minutes")."""
+    return field(default=default, metadata={"range": (low, high), "label": label, "help": help, "option": option,
+                                            "start": start})
 
 
 def _named(registry: str, help: str, default=MISSING) -> Field:
@@ -88,14 +101,16 @@ class SessionSpec:
                           default="typical")
     rounds: int = _count(3, 0, limits.MAX_ROUNDS, "Rounds", "teaching rounds after pre-training (0: pre-training only)")
     episodes_per_round: int = _count(10, 1, limits.MAX_EPISODES_PER_ROUND, "Episodes/round",
-                                     "teaching episodes per round")
-    initial_demos: int = _count(20, 1, limits.MAX_DEMOS, "Demonstrations", "initial demonstrations", option="demos")
+                                     "teaching episodes per round", start=START_EPISODES_PER_ROUND)
+    initial_demos: int = _count(20, 1, limits.MAX_DEMOS, "Demonstrations", "initial demonstrations", option="demos",
+                                start=START_DEMOS)
     seed: int = _count(0, 0, limits.MAX_SEED, "Seed", "seed of the session's scenes and training")
-    eval_episodes: int = _count(50, 1, limits.MAX_EVAL_EPISODES, "Eval episodes", "evaluation episodes per checkpoint")
+    eval_episodes: int = _count(50, 1, limits.MAX_EVAL_EPISODES, "Eval episodes", "evaluation episodes per checkpoint",
+                                start=START_EVAL_EPISODES)
     eval_workers: int = _count(2, 1, limits.MAX_WORKERS, "Eval workers", "evaluation worker processes",
                                option="workers")
     pretrain_updates: int = _count(500, 1, limits.MAX_PRETRAIN_UPDATES, "Pre-train updates",
-                                   "pre-training updates on the demonstrations")
+                                   "pre-training updates on the demonstrations", start=START_PRETRAIN_UPDATES)
     finetune_epochs: int = _count(15, 1, limits.MAX_FINETUNE_EPOCHS, "Fine-tune epochs", "fine-tuning epochs per round")
     name: str = field(default="", metadata={"max_length": limits.MAX_NAME_LENGTH, "help": "the session's name",
                                             "cli": False})  # no command-line option

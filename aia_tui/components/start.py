@@ -132,13 +132,15 @@ class StartScreen(Screen):
         self._describe()
 
     def _add_setting_fields(self, settings) -> None:
-        """One field per session setting, with the schema's label, range, default and help; a
-        value given on the command line (`aia teach --demos 3`) is the field's default."""
+        """One field per session setting, with the schema's label, range, default (its start
+        screen default where it has one) and help; a value given on the command line
+        (`aia teach --demos 3`) is the field's default."""
         form = self.query_one("#new-form", Grid)
         for setting in settings:
             if form.query(f"#{setting.name}"):
                 continue
-            value = self.defaults.get(option_key(setting), setting.default)
+            start = setting.default if setting.start_default is None else setting.start_default
+            value = self.defaults.get(option_key(setting), start)
             form.mount(Label(setting.label),
                        CountField(value, setting.high, setting.label.lower(), low=setting.low,
                                   help=f"{setting.help} ({setting.option})", id=setting.name, compact=True))
