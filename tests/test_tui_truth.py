@@ -96,6 +96,8 @@ async def test_the_control_panel_and_footer_follow_the_phase(root, tmp_path):
 
         client.begin_episode()
         await step(pilot, client)
+        # success beside a lower last stage is the metric, and the scoreboard says so
+        assert "a stage counts once all before it did" in screen_text(app)
         assert footer_keys(app)["take_over"] == "Take over" and "hand_back" not in footer_keys(app)
         assert "space Take over" in screen_text(app)
         await pilot.press("space")
