@@ -129,7 +129,7 @@ def test_keys_in_one_read_keep_their_order_in_a_real_terminal(tmp_path, pane_fac
     # Tab moves the focus once the key has bubbled up to the app, and keys sent before that
     # would go to the field before; so wait for the focus to arrive (the field's text is then
     # selected), then for End to end the selection.
-    pane.keys("Tab", "Tab", "Tab", "Tab")  # task, method, teacher, cameras, then rounds
+    pane.keys("Tab", "Tab", "Tab", "Tab", "Tab")  # task, method, teacher, cameras, colours, then rounds
     pane.wait_until(lambda text: selected(text, "Rounds", "3"), "the rounds field never took the focus", styles=True)
     pane.keys("End")
     pane.wait_until(lambda text: selected(text, "Rounds", "3") is False, "End left the text selected", styles=True)
