@@ -390,7 +390,7 @@ def test_report_means_intervals_and_verdicts_are_exact(tmp_path):
     if PAPER:
         # The paper beside ours: Table I's CEIL after 2 rounds, BC-20, Fig. 7's AIA, Table II.
         assert ceil["paper"] == 77 and rows[("push_button", "bc-20", 0)]["paper"] == 25 and aia["paper"] == 88
-        assert "40% (0%–90%) · paper 77%" in text
+        assert "40% (0%–90%) · paper 77% (-37)" in text  # ours minus the paper's, in points
         assert aia["paper_stages"] == [
             ["correct trajectory", 100], ["approach button", 100], ["press correctly", 96],
         ]
@@ -401,6 +401,8 @@ def test_report_means_intervals_and_verdicts_are_exact(tmp_path):
     assert teaching["alpha"] == pytest.approx(0.5) and teaching["teaching_success"] == pytest.approx(0.7)
     assert rows[("push_button", "bc-20", 0)]["teaching"] is None
     assert "| push_button | aia | 100 → 120 | 1.0 | 20 | 10 | 0.41 | 0.50 | 70% |" in text
+    # Evaluation lengths per method and round (the synthetic rounds run 100, 110, 120 steps).
+    assert "| push_button | ceil | 100 | 110 | 120 |" in text and "| push_button | bc-20 | 100 | – | – |" in text
     assert "## Cumulative stage success (Table II form)" in text
     assert "push_button/eva/s0" in text.split("## Cells not finished")[1]
 

@@ -42,7 +42,8 @@ def markdown(data: dict, stem: str, layout: dict) -> str:
         (
             f'Each figure: {data["statistic"]}; one seed gives no interval. "paper" is the published '
             "figure (RLBench in CoppeliaSim, human teachers), shown where the paper has one for the "
-            "same method, demonstrations and round; for AIA (Fig. 7) and the stage tables (Table II) "
+            "same method, demonstrations and round, with ours minus it in percentage points in "
+            "brackets; for AIA (Fig. 7) and the stage tables (Table II) "
             "the paper does not say after how many rounds, so theirs sits beside our last round."
         ),
         "",
@@ -52,6 +53,7 @@ def markdown(data: dict, stem: str, layout: dict) -> str:
     if data["aia_vs_ceil"]:
         lines += _comparison(data["aia_vs_ceil"])
     lines += _rounds_table(data, stem)
+    lines += _lengths_table(data)
     lines += _teaching_table(data)
     if layout.get("stages"):
         lines += _stage_tables(data)
@@ -75,7 +77,9 @@ def _figure(row: dict | None) -> str:
         return "–"
     lo, hi = row["interval95"]
     spread = f" ({percent(lo)}–{percent(hi)})" if len(row["seeds"]) > 1 else " (1 seed)"
-    paper = f" · paper {row['paper']:g}%" if row["paper"] is not None else ""
+    paper = ""
+    if row["paper"] is not None:  # and ours minus the paper's, in percentage points
+        paper = f" · paper {row['paper']:g}% ({points(row['mean'] - row['paper'] / 100)})"
     return f"{percent(row['mean'])}{spread}{paper}"
 
 
@@ -123,6 +127,31 @@ def _rounds_table(data: dict, stem: str) -> list[str]:
         "Round 0 is BC on the demonstrations, the same for every method of a seed.",
         "",
         f"![success after each round]({stem}-rounds.svg)",
+        "",
+        _left_aligned(["task", "method", *(f"round {k}" for k in rounds)], rows),
+        "",
+    ]
+
+
+def _lengths_table(data: dict) -> list[str]:
+    """Evaluation episode lengths per method and round: a policy that crawls shows here first
+    (a success rate says nothing of it)."""
+    rounds = sorted({r["round"] for r in data["rows"]})
+    by = {(r["task"], r["label"], r["round"]): r for r in data["rows"]}
+    rows = []
+    for task in data["tasks"]:
+        for label in data["labels"]:
+            if not any((task, label, k) in by for k in rounds):
+                continue
+            rows.append([task, label, *(number(by[task, label, k]["mean_length"], 0) if (task, label, k) in by
+                                        else "–" for k in rounds)])
+    if not rows:
+        return []
+    return [
+        "## Evaluation episode length",
+        "",
+        "Mean control steps of the evaluation episodes (20 Hz; every task stops at 300), the mean "
+        "over seeds of each seed's mean.",
         "",
         _left_aligned(["task", "method", *(f"round {k}" for k in rounds)], rows),
         "",
