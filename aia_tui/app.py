@@ -148,10 +148,14 @@ class AiaApp(App[int]):
     def watch_theme(self, name: str) -> None:
         if self.settings.theme != name:
             self.settings.theme = name
-            try:
-                self.settings.save(self.settings_path)
-            except OSError as exc:
-                self.notify(f"could not remember the theme: {exc}", severity="warning", markup=False)
+            self._remember("the theme")
+
+    def _remember(self, what: str) -> None:
+        """Save the settings; a failure only costs remembering ``what``, so it is a warning."""
+        try:
+            self.settings.save(self.settings_path)
+        except OSError as exc:
+            self.notify(f"could not remember {what}: {exc}", severity="warning", markup=False)
 
     # -- terminal size ---------------------------------------------------------------------------
 
@@ -216,10 +220,7 @@ class AiaApp(App[int]):
         self.screen.refresh(repaint=True)
         if self.settings.color != choice:
             self.settings.color = choice
-            try:
-                self.settings.save(self.settings_path)
-            except OSError as exc:
-                self.notify(f"could not remember the colours: {exc}", severity="warning", markup=False)
+            self._remember("the colours")
 
     # -- the engine -----------------------------------------------------------------------------
 

@@ -35,6 +35,12 @@ def root(tmp_path) -> Path:
     return tmp_path / "sessions"
 
 
+async def attached(pilot, app) -> FakeClient:
+    """The fake engine, once the teach screen has it (before any episode)."""
+    await until(pilot, lambda: FakeClient.instances and isinstance(app.screen, TeachScreen) and app.screen.client)
+    return FakeClient.instances[-1]
+
+
 def footer_keys(app) -> dict[str, str]:
     """What the footer offers now: action -> description (enabled ones only)."""
     return {a.binding.action: a.binding.description for a in app.screen.active_bindings.values() if a.enabled}
@@ -62,8 +68,7 @@ def test_eta_reads_minutes_and_hours_and_nothing_when_unknown():
 async def test_every_long_phase_moves_its_bar_with_its_count_and_eta(root, tmp_path):
     app = make_app(root, tmp_path, start=START)
     async with app.run_test(size=(100, 30)) as pilot:
-        await until(pilot, lambda: FakeClient.instances and isinstance(app.screen, TeachScreen) and app.screen.client)
-        client = FakeClient.instances[-1]
+        client = await attached(pilot, app)
         for done in (0, 17):
             client.emit(type="status", phase="demos", round=0, total=20, done=done, eta_s=95.0 if done else None)
             await pilot.pause(0.2)
@@ -83,8 +88,7 @@ async def test_every_long_phase_moves_its_bar_with_its_count_and_eta(root, tmp_p
 async def test_the_control_panel_and_footer_follow_the_phase(root, tmp_path):
     app = make_app(root, tmp_path, start=START)
     async with app.run_test(size=(100, 30)) as pilot:
-        await until(pilot, lambda: FakeClient.instances and isinstance(app.screen, TeachScreen) and app.screen.client)
-        client = FakeClient.instances[-1]
+        client = await attached(pilot, app)
         client.emit(type="status", phase="training", round=0, total=5, done=1)
         await pilot.pause(0.3)
         text = screen_text(app)
@@ -164,8 +168,7 @@ async def test_a_resumed_session_shows_its_last_frames_and_its_counts_before_its
     app = AiaApp(sessions_dir=root, settings_path=tmp_path / "tui.json", catalog_loader=lambda: CATALOG,
                  client_factory=FakeClient.factory(session), resume=session)
     async with app.run_test(size=(100, 30)) as pilot:
-        await until(pilot, lambda: FakeClient.instances and isinstance(app.screen, TeachScreen) and app.screen.client)
-        client = FakeClient.instances[-1]
+        client = await attached(pilot, app)
         # between episodes the engine's statuses carry the session's counts (aia_engine/engine/driver.py)
         client.emit(type="status", phase="teaching", round=2, total=1, done=0,
                     counts={"n_pos": 5, "n_neg": 2, "n_cor": 4, "f_cor": 0.3636}, alpha=0.8)
