@@ -13,13 +13,12 @@ from pathlib import Path
 
 import pytest
 
-from aia_engine.bench.sweep.config import Overrides, load_sweep, parse_sweep, preset_names
+from aia_engine.bench.sweep.config import Overrides, load_sweep, parse_runs, parse_sweep, preset_names
 from aia_engine.bench.sweep.estimate import job_seconds, known_seconds, wall_seconds
 from aia_engine.bench.sweep.executors import LocalExecutor
 from aia_engine.bench.sweep.report import aggregate, cell_labels, collect_pages, write_report
 from aia_engine.render.markdown import escape as md
 from aia_engine.bench.sweep.run import run_sweep
-from aia_engine.bench.sweep.scaling import parse_runs
 from aia_engine.bench.sweep.store import SweepStore, merged_cells
 from aia_engine.cli import main
 from aia_engine.data.journal import read_journal

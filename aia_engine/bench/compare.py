@@ -20,6 +20,7 @@ from aia_engine.data.export import summarise_session
 from aia_engine.render.markdown import table as markdown_table
 from aia_engine.render.numbers import interval, percent
 from aia_engine.stats import clipped_interval
+from aia_engine.teach.methods import methods, round0_method
 
 
 def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:
@@ -52,8 +53,6 @@ def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:
 
 
 def _round0_is_bc(method: str) -> bool:
-    from aia_engine.teach.methods import methods, round0_method
-
     return method not in methods() or round0_method(method) == "bc"
 
 

@@ -23,9 +23,13 @@ import numpy as np
 import torch
 from torch import nn
 
+from aia_engine.policy.actor import PolicyActor
+from aia_engine.policy.checkpoint import Checkpoint
 from aia_engine.policy.dataset import Batch
 from aia_engine.policy.network import ConvLSTMPolicy, PolicyConfig
+from aia_engine.policy.normalise import Normaliser
 from aia_engine.policy.train import forward_batch, weighted_loss
+from aia_engine.tasks.env import Observation
 
 
 class NaivePolicy(nn.Module):
@@ -147,11 +151,6 @@ def measure_throughput(batch_size: int = 16, steps: int = 150, repeats: int = 5,
 
 def measure_inference(steps: int = 300, seed: int = 0) -> dict:
     """Median time of one control step's policy call (one thread, as evaluation workers run)."""
-    from aia_engine.policy.actor import PolicyActor
-    from aia_engine.policy.checkpoint import Checkpoint
-    from aia_engine.policy.normalise import Normaliser
-    from aia_engine.tasks.env import Observation
-
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)

@@ -395,7 +395,7 @@ def _seeds(text: str) -> tuple[int, ...]:
 
 
 def _runs(text: str):
-    from aia_engine.bench.sweep.scaling import parse_runs
+    from aia_engine.bench.sweep.config import parse_runs
 
     try:
         runs = parse_runs(text)

@@ -276,9 +276,9 @@ def dataset_export_command(
 ) -> str:
     """`aia export --format lerobot|robomimic`: write the dataset; returns what to print."""
     if fmt == "lerobot":
-        from aia_engine.data.export_lerobot import export_lerobot as export
+        from aia_engine.data.export_lerobot import export_lerobot as export  # a cycle: it imports this module
     elif fmt == "robomimic":
-        from aia_engine.data.export_robomimic import export_robomimic as export
+        from aia_engine.data.export_robomimic import export_robomimic as export  # a cycle, as lerobot's
     else:
         raise ExportError(f"unknown dataset format {fmt!r}; valid: {', '.join(DATASET_FORMATS)}")
     return export(Path(session), Path(out) if out else None, force)

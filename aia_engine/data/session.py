@@ -31,6 +31,8 @@ from dataclasses import MISSING, Field, dataclass, field, fields
 from glob import escape as glob_escape
 from pathlib import Path
 
+import numpy
+
 from aia_engine import __version__, limits
 from aia_engine.data.atomic import (
     TMP_MARK, DiskFullError, fsync_dir, is_disk_full, process_alive, temporary_owner, write_bytes_atomic,
@@ -193,17 +195,17 @@ def spec_field(name: str) -> Field:
 
 
 def registry_names(registry: str) -> list[str]:
-    """The names a task, method or teacher setting may take (imported late: the registries are
-    heavier than this module)."""
+    """The names a task, method or teacher setting may take. The registries are not data/'s and
+    are imported only when asked: the app's session readers import this module, never them."""
     if registry == "task":
-        from aia_engine.tasks.registry import task_names
+        from aia_engine.tasks.registry import task_names  # a registry: only when asked (see above)
 
         return task_names()
     if registry == "method":
-        from aia_engine.teach.methods import methods
+        from aia_engine.teach.methods import methods  # a registry: only when asked (see above)
 
         return list(methods())
-    from aia_engine.teach.simulated import PROFILES
+    from aia_engine.teach.simulated import PROFILES  # also a cycle (it imports this module), and pybullet
 
     return [*PROFILES, KEYBOARD_TEACHER]
 
@@ -286,8 +288,7 @@ def work_file(event: dict) -> str | None:
 
 
 def versions() -> dict:
-    import numpy
-    import torch
+    import torch  # only to record its version in a new session: the session readers never load torch
 
     return {
         "aia": __version__,

@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.catalog:
-        from aia_engine.engine.catalog import catalog  # the registries: the simulator
+        from aia_engine.engine.catalog import catalog  # the registries load the simulator: only for --catalog
 
         # One line on stdout, last: the simulator may print a banner before it.
         print(json.dumps(catalog().to_dict(), separators=(",", ":")), flush=True)

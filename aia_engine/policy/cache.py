@@ -27,12 +27,16 @@ import re
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
 import platformdirs
+import torch
 
 from aia_engine import __version__
+from aia_engine.data.episode import ARRAYS
+from aia_engine.policy.network import PolicyConfig
 
 ENV_VAR = "AIA_CACHE_DIR"
 SCHEMA = 1
@@ -73,16 +77,12 @@ def code_digest(patterns: Sequence[str]) -> str:
 
 
 def versions(code: Sequence[str]) -> dict:
-    import torch
-
     return {"aia": __version__, "torch": torch.__version__, "numpy": np.__version__, "code": code_digest(code)}
 
 
 def episodes_digest(episodes) -> str:
     """The SHA-256 of episodes' content: each one's header and every array's dtype, shape and
     bytes (not their files' bytes: a zip archive holds its write time)."""
-    from aia_engine.data.episode import ARRAYS
-
     h = hashlib.sha256()
     for episode in episodes:
         h.update(json.dumps(episode.header(), sort_keys=True).encode())
@@ -101,8 +101,6 @@ def pretraining_determinants(demos, task: str, standardisation: dict, train: dic
     """Everything a round-0 checkpoint depends on: the demonstrations' content, the task, the
     method's standardisation of them (AIA's differs from the baselines'), the training settings
     (seed and torch threads among them), the network and the versions of the code."""
-    from aia_engine.policy.network import PolicyConfig
-
     return {
         "schema": SCHEMA, "kind": "pretraining", "task": task, "demos": episodes_digest(demos),
         "standardisation": standardisation, "train": train, "pretrain_updates": updates,
@@ -114,8 +112,6 @@ def demonstration_determinants(task: str, session_seed: int, index: int, count: 
     """Everything demonstration ``index`` of a session depends on: the task, the session's seed
     and number of demonstrations (a scene the oracle fails on is replaced by a later one, at a
     stride of ``count``), and the versions of the task, oracle and simulator code."""
-    from importlib.metadata import version
-
     return {
         "schema": SCHEMA, "kind": "demonstration", "task": task, "seed": session_seed,
         "index": index, "count": count,

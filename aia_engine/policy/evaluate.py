@@ -19,13 +19,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from aia_engine import limits
 from aia_engine.data.episode import Episode
 from aia_engine.data.labels import Feedback, Source
 from aia_engine.data.seeds import eval_seed
 from aia_engine.errors import AiaError
+from aia_engine.policy.actor import OracleActor, PolicyActor
+from aia_engine.policy.checkpoint import load_checkpoint
+from aia_engine.sim.camera import SceneCamera
 from aia_engine.stats import wilson_interval
+from aia_engine.tasks.env import TaskEnv
+from aia_engine.tasks.registry import task_class
 
 
 class SeedClashError(AiaError):
@@ -97,12 +103,6 @@ _worker: dict = {}
 
 
 def _init_worker(task: str, checkpoint: str | None, keep_every: int = 1) -> None:
-    import torch
-
-    from aia_engine.policy.actor import OracleActor, PolicyActor
-    from aia_engine.policy.checkpoint import load_checkpoint
-    from aia_engine.tasks.env import TaskEnv
-
     torch.set_num_threads(1)
     env = TaskEnv(task)
     actor = OracleActor(env) if checkpoint is None else PolicyActor(load_checkpoint(Path(checkpoint)))
@@ -177,8 +177,6 @@ def _run_seed(job: tuple[int, int, bool]) -> tuple[EpisodeOutcome, Episode | Non
     if not keep:
         return run_episode(env, actor, seed), None
     if "scene" not in _worker:
-        from aia_engine.sim.camera import SceneCamera
-
         _worker["scene"] = SceneCamera(env.world, KEPT_SCENE_SIZE)  # the world's client outlives its resets
     keeper = StepKeeper(_worker["keep_every"], lambda: _worker["scene"].render().rgb)
     outcome = run_episode(env, actor, seed, keeper)
@@ -214,8 +212,6 @@ def evaluate(
     """Evaluate ``checkpoint`` (``None``: the oracle) on ``episodes`` held-out seeds, keeping the
     first ``keep`` of them for review (every ``keep_every``-th step). ``only`` runs just those
     episodes of the evaluation (by index; the report then holds their outcomes alone)."""
-    from aia_engine.tasks.registry import task_class
-
     if not 1 <= episodes <= limits.MAX_EVAL_EPISODES:
         raise ValueError(f"episodes must be from 1 to {limits.MAX_EVAL_EPISODES}, got {episodes}")
     if not 0 <= keep <= episodes:

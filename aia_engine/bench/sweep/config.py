@@ -24,11 +24,13 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from aia_engine.data.session import SessionSpec
+from aia_engine.data.session import KEYBOARD_TEACHER, SessionSpec, registry_names
 from aia_engine.errors import AiaError
+from aia_engine.tasks.registry import task_names
+from aia_engine.teach.methods import method, methods, round0_method
 
-# Where cells can run (executors.py) and what `aia bench scaling` times by default: here, so that
-# the command line can name them without importing torch.
+# Where cells can run (executors.py) and what `aia bench scaling` times by default (its --runs is
+# read by parse_runs, below): here, so that the command line can name them without importing torch.
 EXECUTORS = ("local", "ray")
 DEFAULT_SCALING_RUNS = (("local", 1), ("local", 2), ("ray", 2))
 
@@ -114,8 +116,6 @@ class Cell:
 
     @property
     def base(self) -> Base:
-        from aia_engine.teach.methods import round0_method
-
         s = self.setting
         return Base(
             self.task, self.seed, s["demos"], s["pretrain_updates"], s["eval_episodes"],
@@ -142,8 +142,6 @@ class Cell:
     def work_key(self) -> str:
         """What the cell computes, whatever its method is called: methods that are the same
         configuration under two names (``aia`` and ``aia-trunc-10``) share one computation."""
-        from aia_engine.teach.methods import method
-
         config = {
             k: v
             for k, v in method(self.method).as_dict().items()
@@ -265,9 +263,6 @@ def parse_sweep(data: dict, name: str, source: str, overrides: Overrides = Overr
 
 
 def _expand(grid: dict, overrides: Overrides, source: str, where: str) -> list[Cell]:
-    from aia_engine.tasks.registry import task_names
-    from aia_engine.teach.methods import methods
-
     tasks = (
         list(overrides.tasks)
         if overrides.tasks is not None
@@ -308,8 +303,6 @@ def _expand(grid: dict, overrides: Overrides, source: str, where: str) -> list[C
 
 
 def _tasks(value, source: str, where: str) -> list[str]:
-    from aia_engine.tasks.registry import task_names
-
     if value is None or value == "all":
         return task_names()
     return _strings(value, "tasks", source, where)
@@ -336,11 +329,10 @@ def _seeds(value, source: str, where: str) -> list[int]:
 
 def _setting(key: str, value, source: str, where: str):
     if key == "teacher":
-        from aia_engine.teach.simulated import PROFILES
-
-        if value not in PROFILES:
+        profiles = [name for name in registry_names("teacher") if name != KEYBOARD_TEACHER]
+        if value not in profiles:
             raise SweepConfigError(
-                f"{source}: {where}: unknown teacher profile {value!r}; valid profiles: {', '.join(PROFILES)}"
+                f"{source}: {where}: unknown teacher profile {value!r}; valid profiles: {', '.join(profiles)}"
             )
         return value
     if not _is_int(value) or value < 1:
@@ -370,8 +362,6 @@ def _check_report(report, source: str) -> None:
 
 
 def _teaches(method_name: str) -> bool:
-    from aia_engine.teach.methods import method
-
     return method(method_name).protocol != "none"
 
 
@@ -385,3 +375,19 @@ def _digest(data: dict, length: int = 8) -> str:
 
 def _presets_dir():
     return resources.files("aia_engine.bench.sweep") / "presets"
+
+
+def parse_runs(text: str) -> list[tuple[str, int]]:
+    """``local:1,local:2,ray:2`` -> [("local", 1), ...]."""
+    runs = []
+    for part in text.split(","):
+        name, _, workers = part.strip().partition(":")
+        if name not in EXECUTORS or not workers.isdigit() or int(workers) < 1:
+            raise ValueError(
+                f"{part!r} is not EXECUTOR:WORKERS (EXECUTOR one of {', '.join(EXECUTORS)}, "
+                "WORKERS a whole number >= 1)"
+            )
+        if (name, int(workers)) in runs:
+            raise ValueError(f"{part.strip()!r} is named twice")
+        runs.append((name, int(workers)))
+    return runs

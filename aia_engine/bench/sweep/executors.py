@@ -8,7 +8,9 @@ job does is on disk in the sweep directory, so a sweep stopped at any moment res
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing as mp
+import signal
 import sys
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -86,9 +88,6 @@ class LocalExecutor:
 def _die_with_parent() -> None:
     """Linux: the kernel kills this worker when the sweep's process dies (even by SIGKILL)."""
     if sys.platform.startswith("linux"):
-        import ctypes
-        import signal
-
         PR_SET_PDEATHSIG = 1
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
@@ -157,7 +156,7 @@ def _failed(ray, ref) -> bool:
 
 def import_ray():
     try:
-        import ray
+        import ray  # the optional extra aia-studio[ray]: RayMissingError says how to install it
     except ImportError:
         raise RayMissingError() from None
     return ray

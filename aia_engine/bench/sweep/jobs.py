@@ -10,10 +10,13 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import torch
+
 from aia_engine.bench.sweep.config import Base, Cell
 from aia_engine.bench.sweep.shared import base_session, cell_session, logging_progress
 from aia_engine.bench.sweep.store import RESULT_SCHEMA, SweepStore
 from aia_engine.teach.loop import Resources, run_session
+from aia_engine.teach.report import round_record
 from aia_engine.teach.simulated import teacher_for
 
 
@@ -31,8 +34,6 @@ class Job:
 def run_job(sweep_dir: str, job: Job, resources: Resources, *_dependencies) -> dict:
     """Run ``job`` in the sweep at ``sweep_dir``; returns the cell's result (or the base's
     round-0 summary). ``_dependencies`` are the results of ``job.deps`` (Ray passes them)."""
-    import torch
-
     torch.set_num_threads(resources.train_threads)
     store = SweepStore(Path(sweep_dir))
     if job.kind == "base":
@@ -62,8 +63,6 @@ def cell_result(
     store: SweepStore, cell: Cell, session, resources: Resources, seconds: float
 ) -> dict:
     """What the report needs from a finished cell: every evaluated round's record."""
-    from aia_engine.teach.report import round_record
-
     evaluated = sorted(session.state().evaluated)
     return {
         "schema": RESULT_SCHEMA,

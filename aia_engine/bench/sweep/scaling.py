@@ -12,7 +12,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from aia_engine.bench.sweep.config import DEFAULT_SCALING_RUNS, EXECUTORS, Sweep
+from aia_engine.bench.sweep.config import Sweep
 from aia_engine.bench.sweep.executors import make_executor
 from aia_engine.bench.sweep.run import run_sweep
 from aia_engine.bench.sweep.store import SweepStore
@@ -24,22 +24,6 @@ GOAL_SPEEDUP_2 = 1.7
 
 class ScalingError(AiaError):
     pass
-
-
-def parse_runs(text: str) -> list[tuple[str, int]]:
-    """``local:1,local:2,ray:2`` -> [("local", 1), ...]."""
-    runs = []
-    for part in text.split(","):
-        name, _, workers = part.strip().partition(":")
-        if name not in EXECUTORS or not workers.isdigit() or int(workers) < 1:
-            raise ValueError(
-                f"{part!r} is not EXECUTOR:WORKERS (EXECUTOR one of {', '.join(EXECUTORS)}, "
-                "WORKERS a whole number >= 1)"
-            )
-        if (name, int(workers)) in runs:
-            raise ValueError(f"{part.strip()!r} is named twice")
-        runs.append((name, int(workers)))
-    return runs
 
 
 def measure_scaling(sweep: Sweep, root: Path, runs, say: Callable[[str], None]) -> dict:
