@@ -15,7 +15,7 @@ import os
 import sys
 import traceback
 
-import aia_engine.cli  # noqa: F401  (the commands)
+import aia_engine.cli.teaching_commands  # noqa: F401  (the commands it runs: `aia run`, `aia resume`)
 import aia_engine.teach.loop  # noqa: F401  (torch, pybullet)
 import torch._dynamo  # noqa: F401  (the first optimiser imports it: seconds, in every child otherwise)
 from aia_engine.cli import main

@@ -6,7 +6,7 @@ import os
 import pytest
 
 from aia_engine.cli import main
-from aia_engine.cli.teaching import session_stage
+from aia_engine.cli.session_commands import session_stage
 from aia_engine.data.episode import load_episode
 from aia_engine.data.labels import Feedback, Source
 from aia_engine.data.session import Session, SessionSpec, SessionState

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-import aia_engine.cli.teaching
+import aia_engine.cli.teaching_commands
 from aia_engine.cli import main
 from aia_engine.data.atomic import TMP_MARK, DiskFullError
 from aia_engine.data.journal import read_journal
@@ -87,7 +87,7 @@ def old_remains(path: Path, description: bool = False) -> Path:
 def test_aia_run_takes_over_the_remains_of_an_unfinished_creation_and_says_so(tmp_path, capsys, monkeypatch,
                                                                               description):
     path = old_remains(tmp_path / "s", description)
-    monkeypatch.setattr(aia_engine.cli.teaching, "_drive", lambda session: 0)  # the creation is what counts
+    monkeypatch.setattr(aia_engine.cli.teaching_commands, "_drive", lambda session: 0)  # the creation is what counts
     assert main(["run", "--task", "push_button", "--method", "bc", "--session", str(path)]) == 0
     out = " ".join(capsys.readouterr().out.split())
     assert f"took over {path}: it held only the remains of a session creation that stopped before it was " \

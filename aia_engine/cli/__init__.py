@@ -4,6 +4,13 @@ The `aia` command itself is the app's (``aia_tui.cli``): it adds the terminal ap
 these, which know nothing of the app. Without a subcommand `aia` opens the teaching app in a
 terminal; with no terminal (or without the app's commands) it records one oracle episode per
 task and says how it went.
+
+Each module here (``tasks``, ``policy``, ``teaching``, ``doctor``, ``bench``) only builds its
+commands' parsers; the commands themselves are in the ``*_commands`` modules, which import what
+they run (torch, the simulator) at their top. A parser names its command by module and function
+(``common.Command``), imported when that command runs: building the parser, `aia --help`
+included, imports none of them.
+
 Exit status: 0 done, 1 a problem with files or data (a path argument that cannot be used
 included), 2 bad usage (unknown names, bad numbers).
 """
@@ -15,6 +22,7 @@ import sys
 
 from collections.abc import Callable
 
+from aia_engine import __version__
 from aia_engine.cli import bench, doctor, policy, tasks, teaching
 from aia_engine.cli.common import Parser, err_console, literal, shown_path
 from aia_engine.errors import AiaError
@@ -30,8 +38,6 @@ def build_parser(app_commands: AddParsers | None = None,
     """The `aia` parser, each module adding its own commands (in the order `aia --help` lists
     them); ``app_commands`` and ``bench_commands`` add the app's commands (first) and benchmarks."""
     parser = Parser(prog="aia", description="AIA Teaching Studio")
-    from aia_engine import __version__
-
     parser.add_argument("--version", action="version", version=f"aia {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     if app_commands is not None:

@@ -1,17 +1,18 @@
-"""What every command shares: the consoles, CliError, argument types and small helpers."""
+"""What every command shares: the consoles, CliError, the lazy command reference, argument types
+and small helpers."""
 
 from __future__ import annotations
 
 import argparse
 import errno
+import importlib
 import json
 import os
 import stat
 import sys
 from collections.abc import Callable
+from dataclasses import MISSING, dataclass
 from pathlib import Path
-
-from dataclasses import MISSING
 
 from rich.console import Console
 from rich.markup import escape
@@ -31,6 +32,23 @@ err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 132)
 
 class CliError(AiaError):
     """A problem the user can fix; the message says what and how. Exit status 1."""
+
+
+@dataclass(frozen=True)
+class Command:
+    """A command's implementation named ``"package.module:function"``, imported only when the
+    command runs (``set_defaults(func=Command(...))``). The parsers name every command this way,
+    so building them, `aia --help` included, imports no implementation module; each of those
+    imports what it needs (torch, the simulator) at its top."""
+
+    target: str
+
+    def resolve(self) -> Callable[[argparse.Namespace], int]:
+        module, _, name = self.target.partition(":")
+        return getattr(importlib.import_module(module), name)
+
+    def __call__(self, args: argparse.Namespace) -> int:
+        return self.resolve()(args)
 
 
 def literal(text: object) -> str:
@@ -199,12 +217,6 @@ def task_name(text: str) -> str:
     return spec_type("task")(text)
 
 
-def _all_tasks() -> list[str]:
-    from aia_engine.tasks.registry import task_names
-
-    return task_names()
-
-
 # -- path types: every path argument is checked before a command starts ------------------------
 
 class PathProblem(argparse.ArgumentTypeError):
@@ -354,6 +366,11 @@ def _is_dir(info: os.stat_result) -> bool:
 
 def _is_file(info: os.stat_result) -> bool:
     return stat.S_ISREG(info.st_mode)
+
+
+def _say(text: str) -> None:
+    """Print ``text`` as it is (no markup, no highlighting)."""
+    console.print(text, markup=False, highlight=False)
 
 
 def _write_json(path: str | None, data: dict) -> None:

@@ -1,102 +1,19 @@
-"""The policy commands: `aia train` and `aia eval`."""
+"""The policy commands' parsers: `aia train` and `aia eval` (run by aia_engine.cli.policy_commands)."""
 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from aia_engine import limits
 from aia_engine.cli.common import (
-    CliError, _write_json, count, literal, console, err_console, existing_dir, existing_file, fraction, output_file,
-    positive_float, seed_int, task_name,
+    Command, count, existing_dir, existing_file, fraction, output_file, positive_float, seed_int, task_name,
 )
-
-
-def cmd_train(args: argparse.Namespace) -> int:
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from aia_engine.policy.checkpoint import clone_policy, load_checkpoint, save_checkpoint
-    from aia_engine.policy.fit import fit_policy, load_episode_dirs
-    from aia_engine.policy.config import TrainConfig
-
-    episodes = load_episode_dirs([Path(d) for d in args.episodes])
-    tasks = sorted({ep.task for ep in episodes})
-    if len(tasks) != 1:
-        raise CliError(f"the episodes mix tasks ({', '.join(tasks)}); train one task at a time")
-    init = None
-    if args.init:
-        init = load_checkpoint(Path(args.init))
-        if init.info.get("task") not in (None, tasks[0]):
-            raise CliError(f"{args.init} was trained on {init.info['task']}, not {tasks[0]}")
-    config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed)
-    columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total} epochs"),
-               TextColumn("{task.fields[loss]}"), TimeElapsedColumn())
-    with Progress(*columns, console=err_console) as progress:
-        bar = progress.add_task("training", total=args.epochs, loss="")
-
-        def report(epoch, loss, val):
-            text = f"loss {loss:.4f}" + (f"  val {val:.4f}" if val is not None else "")
-            progress.update(bar, completed=epoch, loss=text)
-
-        checkpoint, result = fit_policy(
-            episodes, config, init=clone_policy(init.policy) if init else None,
-            norms=(init.proprio_norm, init.action_norm) if init else None,
-            val_fraction=args.val_fraction, progress=report,
-        )
-    save_checkpoint(checkpoint, Path(args.out))
-    val = f", validation loss {result.val_loss[-1]:.4f}" if result.val_loss else ""
-    console.print(
-        f"wrote {literal(args.out)}: {len(episodes)} episodes, {result.epochs} epochs in {result.seconds:.1f} s "
-        f"({result.frames_per_second:.0f} frames/s), training loss {result.train_loss[-1]:.4f}{val}"
-    )
-    return 0
-
-
-def cmd_eval(args: argparse.Namespace) -> int:
-    from rich.progress import Progress
-    from rich.table import Table
-
-    from aia_engine.policy.checkpoint import load_checkpoint
-    from aia_engine.policy.evaluate import evaluate
-
-    if (args.checkpoint is None) == (not args.oracle):
-        raise CliError("give a CHECKPOINT file, or --oracle to evaluate the task's oracle")
-    exclude: set[int] = set()
-    task = args.task
-    if args.checkpoint:
-        ck = load_checkpoint(Path(args.checkpoint))
-        trained_on = ck.info.get("task")
-        task = task or trained_on
-        if trained_on and task != trained_on:
-            raise CliError(f"{args.checkpoint} was trained on {trained_on}, not {task}")
-        exclude = ck.training_seeds
-    if task is None:
-        raise CliError("--task is needed (the checkpoint does not say which task it learned)")
-    with Progress(console=err_console) as progress:
-        bar = progress.add_task(f"evaluating on {literal(task)}", total=args.episodes)
-        report = evaluate(
-            task, Path(args.checkpoint) if args.checkpoint else None, args.episodes,
-            seed=args.seed, workers=args.workers, exclude_seeds=exclude,
-            progress=lambda _: progress.advance(bar),
-        )
-    lo, hi = report.interval
-    table = Table(title=f"{literal(task)}: {literal(args.checkpoint or 'oracle')}", title_justify="left")
-    table.add_column("stage")
-    table.add_column("cumulative success", justify="right")
-    for i, (name, rate) in enumerate(zip(report.stage_names, report.stage_rates), 1):
-        table.add_row(f"{i}. {literal(name)}", f"{rate:.0%}")
-    console.print(table)
-    console.print(
-        f"success {report.success_rate:.0%} (95% interval {lo:.0%}-{hi:.0%}) over {report.episodes} "
-        f"episodes, mean length {report.mean_length:.1f} steps, {report.seconds:.1f} s with "
-        f"{report.workers} worker(s)"
-    )
-    _write_json(args.json, report.as_dict())
-    return 0
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Add `train` and `eval`."""
+    # Imported as the parser is built: the app imports this module, and takes from the engine only
+    # the protocol, the command line and the data readers (tests/test_border.py).
     from aia_engine.policy.config import TrainConfig
 
     train_defaults = TrainConfig()
@@ -112,7 +29,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--lr", type=positive_float, default=train_defaults.lr)
     train.add_argument("--val-fraction", type=fraction, default=0.1, help="episodes held out for validation")
     train.add_argument("--seed", type=seed_int, default=0)
-    train.set_defaults(func=cmd_train)
+    train.set_defaults(func=Command("aia_engine.cli.policy_commands:cmd_train"))
 
     ev = sub.add_parser("eval", help="evaluate a checkpoint on held-out seeds")
     ev.add_argument("checkpoint", nargs="?", type=existing_file, help="checkpoint file (.safetensors)")
@@ -124,4 +41,4 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--workers", type=count(limits.MAX_WORKERS), default=1,
                     help=f"parallel worker processes (1-{limits.MAX_WORKERS}; never more than --episodes)")
     ev.add_argument("--json", type=output_file, help="also write the report to this JSON file")
-    ev.set_defaults(func=cmd_eval)
+    ev.set_defaults(func=Command("aia_engine.cli.policy_commands:cmd_eval"))
