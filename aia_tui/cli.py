@@ -104,19 +104,22 @@ def add_app_parsers(sub: argparse._SubParsersAction) -> None:
         "teacher": {"help": "keyboard (you, the default) or a simulated profile"},
     })
     teach.add_argument("--resume", metavar="SESSION", help="continue this stopped session at once")
-    teach.add_argument("--graphics", default="auto", help="auto | halfblock | sixel | kitty")
-    teach.add_argument("--theme", help="a theme from themes/ (default: the one you chose last)")
-    teach.add_argument("--color", choices=COLOUR_CHOICES, help=COLOR_HELP)
+    add_display_options(teach, theme_help="a theme from themes/ (default: the one you chose last)")
     teach.add_argument("--sessions-dir", type=output_dir, help="where sessions live")
     teach.set_defaults(func=cmd_teach)
 
     review = sub.add_parser("review", help="review sessions: rounds, episodes, frame playback")
     review.add_argument("session", nargs="?", help="a session directory (default: the list)")
-    review.add_argument("--graphics", default="auto", help="auto | halfblock | sixel | kitty")
-    review.add_argument("--theme", help="a theme from themes/")
-    review.add_argument("--color", choices=COLOUR_CHOICES, help=COLOR_HELP)
+    add_display_options(review, theme_help="a theme from themes/")
     review.add_argument("--sessions-dir", type=existing_dir, help="where sessions live")
     review.set_defaults(func=cmd_review)
+
+
+def add_display_options(parser: argparse.ArgumentParser, theme_help: str) -> None:
+    """How the app draws: the camera graphics, the theme and the colours."""
+    parser.add_argument("--graphics", default="auto", help="auto | halfblock | sixel | kitty")
+    parser.add_argument("--theme", help=theme_help)
+    parser.add_argument("--color", choices=COLOUR_CHOICES, help=COLOR_HELP)
 
 
 def add_app_bench_parsers(bench_sub: argparse._SubParsersAction) -> None:
