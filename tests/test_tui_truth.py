@@ -41,6 +41,17 @@ async def attached(pilot, app) -> FakeClient:
     return FakeClient.instances[-1]
 
 
+async def shows(pilot, app, *present: str, absent: tuple[str, ...] = ()) -> str:
+    """The screen once it shows every ``present`` text and none of ``absent``, its footer drawn
+    (a footer repaints after its bindings change, on a loaded machine some frames later)."""
+    def drawn() -> bool:
+        text = screen_text(app)
+        return "^q Quit" in text and all(p in text for p in present) and not any(a in text for a in absent)
+
+    await until(pilot, drawn)
+    return screen_text(app)
+
+
 def footer_keys(app) -> dict[str, str]:
     """What the footer offers now: action -> description (enabled ones only)."""
     return {a.binding.action: a.binding.description for a in app.screen.active_bindings.values() if a.enabled}
@@ -72,16 +83,16 @@ async def test_every_long_phase_moves_its_bar_with_its_count_and_eta(root, tmp_p
         for done in (0, 17):
             client.emit(type="status", phase="demos", round=0, total=20, done=done, eta_s=95.0 if done else None)
             await pilot.pause(0.2)
-        assert "recording demonstrations" in screen_text(app) and "17/20 done · ETA 1:35" in screen_text(app)
+        await shows(pilot, app, "recording demonstrations", "17/20 done · ETA 1:35")
         assert bar(app) == (17, 20)
         client.emit(type="status", phase="training", round=0, total=167, done=0)
         client.emit(type="train_progress", round=0, epoch=16, epochs=167, loss=0.5, done=16, total=167, eta_s=600.0)
-        await pilot.pause(0.2)
-        assert "pre-training" in screen_text(app) and "epoch 16/167 · ETA 10:00" in screen_text(app) and bar(app) == (16, 167)
+        await shows(pilot, app, "pre-training", "epoch 16/167 · ETA 10:00")
+        assert bar(app) == (16, 167)
         client.emit(type="status", phase="evaluating", round=1, total=10, done=3, eta_s=42.0)
         client.emit(type="eval_progress", round=1, done=4, total=10, eta_s=40.0)
-        await pilot.pause(0.2)
-        assert "4/10 episodes · ETA 0:40" in screen_text(app) and bar(app) == (4, 10)
+        await shows(pilot, app, "4/10 episodes · ETA 0:40")
+        assert bar(app) == (4, 10)
 
 
 @sync
@@ -90,10 +101,7 @@ async def test_the_control_panel_and_footer_follow_the_phase(root, tmp_path):
     async with app.run_test(size=(100, 30)) as pilot:
         client = await attached(pilot, app)
         client.emit(type="status", phase="training", round=0, total=5, done=1)
-        await pilot.pause(0.3)
-        text = screen_text(app)
-        assert "NO EPISODE running" in text and "the policy trains" in text
-        assert "AGENT in control" not in text and "Take over" not in text
+        await shows(pilot, app, "NO EPISODE running", "the policy trains", absent=("AGENT in control", "Take over"))
         assert "take_over" not in footer_keys(app) and "bad" not in footer_keys(app)
         await pilot.press("space", "b")
         assert client.sent == []
@@ -101,27 +109,24 @@ async def test_the_control_panel_and_footer_follow_the_phase(root, tmp_path):
         client.begin_episode()
         await step(pilot, client)
         # success beside a lower last stage is the metric, and the scoreboard says so
-        assert "a stage counts once all before it did" in screen_text(app)
+        await shows(pilot, app, "a stage counts once all before it did", "space Take over")
         assert footer_keys(app)["take_over"] == "Take over" and "hand_back" not in footer_keys(app)
-        assert "space Take over" in screen_text(app)
         await pilot.press("space")
         await step(pilot, client)
         keys = footer_keys(app)
         assert keys["hand_back"] == "Hand back" and "take_over" not in keys and "gripper" in keys
-        assert "space Hand back" in screen_text(app) and "space Take over" not in screen_text(app)
+        await shows(pilot, app, "space Hand back", absent=("space Take over",))
         await pilot.press("space")
         await step(pilot, client)
         assert [m["type"] for m in client.sent] == ["take_over", "release"]
 
         client.end_episode()
         client.emit(type="status", phase="evaluating", round=1, total=4, done=0)
-        await pilot.pause(0.3)
-        assert "NO EPISODE running" in screen_text(app) and "take_over" not in footer_keys(app)
+        await shows(pilot, app, "NO EPISODE running", absent=("Take over",))
+        assert "take_over" not in footer_keys(app)
         client.emit(type="finished", session=str(client.session), complete=True, reason="finished")
         client.alive = False
-        await pilot.pause(0.3)
-        text = screen_text(app)
-        assert "SESSION ENDED" in text and "AGENT in control" not in text and "Take over" not in text
+        await shows(pilot, app, "SESSION ENDED", absent=("AGENT in control", "Take over"))
 
 
 @sync
@@ -153,10 +158,9 @@ async def test_the_loss_curve_takes_the_scenes_place_while_the_policy_trains(roo
         client.emit(type="status", phase="training", round=1, total=3, done=0)
         for epoch, loss in ((1, 0.9), (2, 0.6), (3, 0.5)):
             client.emit(type="train_progress", round=1, epoch=epoch, epochs=3, loss=loss, done=epoch, total=3)
-        await pilot.pause(0.3)
+        await shows(pilot, app, "training loss per epoch", "r1: 3 epochs, 0.9000 → 0.5000")
         assert chart.display and not scene.display and chart.region.area > 0
         assert [c.train_loss for c in chart.curves if c.round == 1] == [(0.9, 0.6, 0.5)]
-        assert "training loss per epoch" in screen_text(app) and "r1: 3 epochs, 0.9000 → 0.5000" in screen_text(app)
         client.begin_episode(round_=2)
         await step(pilot, client)
         assert not chart.display and scene.display
@@ -174,9 +178,8 @@ async def test_a_resumed_session_shows_its_last_frames_and_its_counts_before_its
                     counts={"n_pos": 5, "n_neg": 2, "n_cor": 4, "f_cor": 0.3636}, alpha=0.8)
         for camera in ("wrist", "scene"):
             await until(pilot, lambda: app.screen.query_one(f"#{camera}", CameraView).canvas.picture is not None)
-        text = screen_text(app)
-        assert "N_pos 5" in text and "N_cor 4" in text and "α 0.80" in text
-        assert "last saved frame (round 1 episode 1)" in log(app)
+        await shows(pilot, app, "N_pos 5", "N_cor 4", "α 0.80")
+        await until(pilot, lambda: "last saved frame (round 1 episode 1)" in log(app))
 
 
 # -- colours --------------------------------------------------------------------------------------
@@ -204,7 +207,7 @@ async def test_the_start_screen_says_it_guessed_256_and_its_colour_setting_is_ap
         await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
         assert app.console.color_system == "256" and app.graphics_name() == "halfblock 256"
         assert "256 colours guessed: ssh does not forward COLORTERM" in colour_hint(app)
-        assert "SendEnv COLORTERM" in screen_text(app)
+        await shows(pilot, app, "SendEnv COLORTERM")
         app.screen.query_one("#colours", Select).value = "truecolor"
         await pilot.pause(0.2)
         assert app.console.color_system == "truecolor" and app.graphics_name() == "halfblock truecolor"
