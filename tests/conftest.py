@@ -27,6 +27,18 @@ def make_episode(length: int = 6, stages: int = 3, scene: bool = True, seed: int
     )
 
 
+@pytest.fixture(scope="module", autouse=True)
+def private_module_config(tmp_path_factory):
+    """Module-scoped fixtures are set up before the function-scoped ``private_config`` below, so
+    they would read and fill the user's own cache (and a later run would find its entries there):
+    each module gets a config and a cache of its own first."""
+    patch = pytest.MonkeyPatch()
+    patch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("module-config")))
+    patch.setenv("AIA_CACHE_DIR", str(tmp_path_factory.mktemp("module-own-cache")))
+    yield
+    patch.undo()
+
+
 @pytest.fixture(autouse=True)
 def private_config(tmp_path_factory, monkeypatch):
     """Tests never read or write the user's own settings (remembered theme and the like) or cache."""
