@@ -104,13 +104,31 @@ def run(path, **options):
     return session, messages
 
 
+@pytest.fixture(scope="module")
+def first(tmp_path_factory):
+    """One session run from an empty work cache, and that cache as it left it: (session, cache)."""
+    root = tmp_path_factory.mktemp("first")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("AIA_CACHE_DIR", str(root / "cache"))
+        session, _ = run(root / "a")
+    return session, root / "cache"
+
+
+@pytest.fixture
+def filled_cache(first, tmp_path, monkeypatch):
+    """A copy of the cache ``first`` filled, as this test's own work cache (tests change it)."""
+    shutil.copytree(first[1], tmp_path / "cache")
+    monkeypatch.setenv("AIA_CACHE_DIR", str(tmp_path / "cache"))
+    return first[0]
+
+
 def kept_arrays(session, index):
     episode = load_episode(session.kept_eval_path(0, index))
     return episode.frames, episode.scene_frames, episode.actions, episode.info
 
 
-def test_a_round_keeps_its_first_evaluation_episodes_and_its_record_keeps_its_fields(tmp_path):
-    session, _ = run(tmp_path / "a")
+def test_a_round_keeps_its_first_evaluation_episodes_and_its_record_keeps_its_fields(first):
+    session, _ = first
     record = json.loads(session.eval_path(0).read_text())
     assert sorted(record) == RECORD_FIELDS  # tests/test_refactor_identity.py compares them
     event = session.state().evaluated[0]
@@ -124,8 +142,8 @@ def test_a_round_keeps_its_first_evaluation_episodes_and_its_record_keeps_its_fi
         assert episode.length == len(kept_steps(outcome["length"], 2))
 
 
-def test_a_round_evaluated_from_the_cache_still_has_its_kept_episodes(tmp_path):
-    first, _ = run(tmp_path / "a")
+def test_a_round_evaluated_from_the_cache_still_has_its_kept_episodes(filled_cache, tmp_path):
+    first = filled_cache
     second, messages = run(tmp_path / "b")  # the same inputs: round 0 and its evaluation from the cache
     event = second.state().evaluated[0]
     assert event["from_cache"] is True and event["kept_episodes"] == 2
@@ -147,8 +165,8 @@ def test_a_round_evaluated_from_the_cache_still_has_its_kept_episodes(tmp_path):
     assert not any("again" in m for m in messages)
 
 
-def test_a_damaged_cached_kept_episode_is_run_again(tmp_path):
-    first, _ = run(tmp_path / "a")
+def test_a_damaged_cached_kept_episode_is_run_again(filled_cache, tmp_path):
+    first = filled_cache
     directory = WorkCache("evaluation_episodes").directory
     content = next(p for p in directory.iterdir() if p.suffix == ".npz")
     content.write_bytes(content.read_bytes()[:-10] + b"0123456789")
@@ -160,11 +178,11 @@ def test_a_damaged_cached_kept_episode_is_run_again(tmp_path):
     assert [e["event"] for e in read_journal(second.path / "journal.jsonl").events][-1] == "finished"
 
 
-def test_a_session_started_from_a_base_shares_its_kept_round_0_episodes(tmp_path):
+def test_a_session_started_from_a_base_shares_its_kept_round_0_episodes(first, tmp_path):
     """A sweep's method sessions start from their seed's base: its kept episodes are linked too."""
     from aia_engine.teach.sessions import create_from_base
 
-    base, _ = run(tmp_path / "base")
+    base, _ = first
     spec = SessionSpec(task="push_button", method="aia", teacher="typical", rounds=0, episodes_per_round=1,
                        initial_demos=2, seed=0, eval_episodes=2, eval_workers=1, pretrain_updates=2,
                        finetune_epochs=1)

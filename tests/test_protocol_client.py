@@ -13,9 +13,10 @@ from aia_engine.protocol import PROTOCOL_VERSION, Catalog, Error, Finished, Log,
 from aia_tui.catalog import CatalogError, load_catalog, parse_catalog
 from aia_tui.client import EngineClient
 
-# An engine that says what the test gives it (one JSON text per line of its MESSAGES), then waits.
+# An engine that says what the test gives it (one JSON text per line of its MESSAGES), then waits
+# for the app's quit (any frame) or hang-up and ends, as the real engine does.
 STAND_IN = textwrap.dedent('''
-    import os, socket, struct, sys, time
+    import os, socket, struct, sys
     path = sys.argv[sys.argv.index("--socket") + 1]
     server = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     server.bind(path)
@@ -24,7 +25,8 @@ STAND_IN = textwrap.dedent('''
     for line in open(os.environ["MESSAGES"], "rb").read().splitlines():
         payload = b"J" + line
         conn.sendall(struct.pack(">I", len(payload)) + payload)
-    time.sleep(30)
+    conn.settimeout(30)
+    conn.recv(1)
 ''')
 
 

@@ -1,12 +1,10 @@
-"""The teaching loop end to end: sessions are written, resumed after kills, and refuse misuse."""
+"""The teaching loop end to end: sessions are written and refuse misuse (kills and resumes:
+tests/test_faults.py)."""
 
 import json
 import os
-import random
-import signal
 import subprocess
 import sys
-import time
 from dataclasses import replace
 
 import numpy as np
@@ -157,32 +155,6 @@ def test_method_weights_follow_the_paper_and_ceil(tmp_path):
     assert (wi[iwr.episodes[0].source == Source.AGENT] == 1).all()
     assert np.allclose(wi[ifb == Feedback.CORRECTION], ceil.alpha)
     assert {"bc", "eva", "iwr", "hg_dagger", "ceil", "aia"} <= set(methods())
-
-
-def run_cli(*args, **kwargs):
-    return subprocess.Popen([sys.executable, "-m", "aia_engine.cli", *args], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, **kwargs)
-
-
-def test_sigkill_at_random_moments_then_resume_loses_and_repeats_nothing(tmp_path):
-    path = tmp_path / "s"
-    rng = random.Random(1234)
-    proc = run_cli("run", *TINY, "--method", "ceil", "--session", str(path))
-    kills = 0
-    while kills < 10:
-        time.sleep(rng.uniform(0.3, 2.5))
-        if proc.poll() is not None:
-            break
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-        kills += 1
-        if (path / "session.json").exists():
-            proc = run_cli("resume", str(path))
-        else:  # killed before the session was created: nothing to resume yet
-            proc = run_cli("run", *TINY, "--method", "ceil", "--session", str(path))
-    assert proc.wait(timeout=300) == 0, proc.stderr.read()
-    check_session(path)
-    assert kills >= 3
 
 
 def test_a_second_writer_is_refused_naming_the_holder(tmp_path):
