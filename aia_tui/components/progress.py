@@ -100,7 +100,7 @@ class RoundProgress(Vertical):
             self._phase(phase_name(m.phase, m.round), m.done, m.total, m.eta_s, m.phase)
         else:
             self._label("where", where)
-            self._label("phase", PHASE_NAMES.get(m.phase, m.phase))
+            self._label("phase", phase_name(m.phase, m.round))
             self._label("count", "")
             self._bar(0, None)
 

@@ -417,8 +417,7 @@ class TeachScreen(Screen):
 
     def action_gripper(self) -> None:
         if self.control != "operator" or not self._teaching():
-            self.notify("Take over (space) to use the gripper.", severity="warning")
-            return
+            return  # the footer offers the key only then; a press racing a hand-back does nothing
         self.gripper_open = not self.gripper_open
         self._send("move", (0.0, 0.0, 0.0), 0.0, 1.0 if self.gripper_open else -1.0)
         self._show_control()
