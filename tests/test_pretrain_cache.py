@@ -12,7 +12,8 @@ from safetensors.torch import load_file
 
 from aia_engine.data.journal import read_journal
 from aia_engine.data.session import SessionSpec
-from aia_engine.policy.cache import ENV_VAR, WorkCache, cache_dir, digest
+from aia_engine.data.locations import CACHE_ENV_VAR as ENV_VAR, cache_dir
+from aia_engine.policy.cache import WorkCache, digest
 from aia_engine.teach.loop import run_session
 from aia_engine.teach.methods import method
 from aia_engine.teach.sessions import create_session
@@ -57,6 +58,15 @@ def test_cache_dir_follows_the_environment(tmp_path, monkeypatch):
     assert cache_dir() == tmp_path / "c"
     monkeypatch.delenv(ENV_VAR)
     assert cache_dir().name == "aia-studio"
+
+
+def test_the_simulators_light_robot_model_is_cached_there_too(tmp_path, monkeypatch):
+    from aia_engine.sim.panda import light_urdf
+
+    monkeypatch.setenv(ENV_VAR, str(tmp_path / "c"))
+    urdf = light_urdf()
+    assert urdf.parent == tmp_path / "c" and urdf.name.startswith("panda_light_")
+    assert "meshes/collision/" in urdf.read_text() and "meshes/visual/" not in urdf.read_text()
 
 
 def test_a_second_session_gets_round_0_from_the_cache_bit_for_bit(tmp_path):

@@ -31,14 +31,13 @@ from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
-import platformdirs
 import torch
 
 from aia_engine import __version__
 from aia_engine.data.episode import ARRAYS
+from aia_engine.data.locations import cache_dir
 from aia_engine.policy.network import PolicyConfig
 
-ENV_VAR = "AIA_CACHE_DIR"
 SCHEMA = 1
 KEY_LENGTH = 32  # hex digits of the SHA-256 of the determinants: 128 bits
 _KEY = re.compile(r"[0-9a-f]{%d}" % KEY_LENGTH)
@@ -52,11 +51,6 @@ DEMONSTRATION_CODE = ("tasks/**/*.py", "sim/**/*.py", "teach/demos.py", "teach/r
 EVALUATION_CODE = ("policy/*.py", "tasks/**/*.py", "sim/**/*.py", "data/seeds.py", "stats.py")
 # ... and of the file an evaluation episode kept for review is written in.
 KEPT_EPISODE_CODE = ("data/episode.py", "data/labels.py")
-
-
-def cache_dir() -> Path:
-    """Where cached work lives: ``$AIA_CACHE_DIR``, else the platform's user cache directory."""
-    return Path(os.environ.get(ENV_VAR) or platformdirs.user_cache_dir("aia-studio"))
 
 
 def digest(value: object) -> str:

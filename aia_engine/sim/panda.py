@@ -18,9 +18,9 @@ import os
 from pathlib import Path
 
 import numpy as np
-import platformdirs
 import pybullet_data
 
+from aia_engine.data.locations import cache_dir
 from aia_engine.sim.world import CONTROL_HZ, World
 
 ARM_JOINTS = list(range(7))
@@ -63,7 +63,7 @@ def light_urdf() -> Path:
     text = text.replace("meshes/visual/", "meshes/collision/")
     text = text.replace("package://meshes/", f"{src_dir.as_posix()}/meshes/")
     digest = hashlib.sha256(text.encode()).hexdigest()[:12]
-    out = Path(platformdirs.user_cache_dir("aia-studio")) / f"panda_light_{digest}.urdf"
+    out = cache_dir() / f"panda_light_{digest}.urdf"
     if not out.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_suffix(f".tmp{os.getpid()}")
