@@ -161,6 +161,42 @@ def test_a_damaged_evaluation_drops_only_its_event_and_the_finished_mark(session
     assert (session / "episodes" / "r01_e00001.npz").exists()
 
 
+def keep_an_evaluation_episode(session: Path) -> Path:
+    """Round 1's evaluation as a session writes it now: its first episode kept for review."""
+    from aia_engine.data.episode import save_episode
+    from conftest import make_episode
+
+    kept = session / "evals" / "round_01" / "episode_00000.npz"
+    kept.parent.mkdir()
+    episode = make_episode(seed=0)
+    episode.info = {"evaluation": {"index": 0, "every": 1, "length": episode.length}, "round": 1}
+    save_episode(episode, kept)
+    lines = (session / "journal.jsonl").read_text().splitlines()
+    evaluated = json.loads(lines[8])
+    assert evaluated["event"] == "evaluated" and evaluated["round"] == 1
+    lines[8] = json.dumps(evaluated | {"kept_episodes": 1}, sort_keys=True)
+    (session / "journal.jsonl").write_text("\n".join(lines) + "\n")
+    return kept
+
+
+def test_a_damaged_kept_evaluation_episode_drops_its_evaluation(session, capsys):
+    """The review plays a round's kept evaluation episodes: one that no longer loads is found,
+    and repair has the round evaluated again (which writes it again), as for its record."""
+    kept = keep_an_evaluation_episode(session)
+    assert examine(session).healthy
+    kept.write_bytes(kept.read_bytes()[:100])
+    code, out = doctor(capsys, session)
+    assert code == 1 and "evals/round_01/episode_00000.npz: damaged or not an episode file" in out
+    assert ("move it to quarantine/ and drop its evaluation's journal line 9 and the finished mark: "
+            "`aia resume` evaluates round 1 again") in out
+    assert main(["doctor", str(session), "--repair"]) == 0
+    assert journal_kinds(session)[-2:] == ["episode_saved", "trained"]
+    assert not kept.exists() and not (session / "evals" / "round_01.json").exists()
+    assert [p.name for p in (session / QUARANTINE).rglob("*.npz")] == ["episode_00000.npz"]
+    code, out = doctor(capsys, session)
+    assert code == 0, out
+
+
 def test_a_repeated_event_keeps_its_first_line(session, capsys):
     lines = (session / "journal.jsonl").read_bytes().split(b"\n")
     lines.insert(7, lines[5])

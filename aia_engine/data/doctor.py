@@ -39,8 +39,8 @@ from aia_engine.data.safe_paths import (
     NotRegularFileError, kind_of, make_directories_inside, read_regular, remove_empty_directories,
 )
 from aia_engine.data.session import (
-    DESCRIPTION, JOURNAL, WORK_DIRS, WRITTEN_UNDER_LOCK, Session, SessionError, SpecError,
-    UnfinishedCreationError, unfinished_creation, work_file,
+    DESCRIPTION, JOURNAL, MAX_KEPT_EVAL_EPISODES, WORK_DIRS, WRITTEN_UNDER_LOCK, Session, SessionError,
+    SpecError, UnfinishedCreationError, kept_eval_file, unfinished_creation, work_file,
 )
 from aia_engine.errors import AiaError
 
@@ -232,16 +232,19 @@ def _check_work_file(exam: Examination, i: int, event: dict) -> None:
         return
     problem = _file_problem(exam.session / expected, event)
     exam.files_checked += 1
-    if problem is None:
-        return
     if event["event"] == "evaluated":
-        finished = tuple(j for j, e in enumerate(exam.lines) if e is not None and e["event"] == "finished")
-        move = f"move it to {QUARANTINE}/ and " if problem != MISSING else ""
-        _add(exam, expected, f"{expected}: {problem}",
-             f"{move}drop its journal line {i + 1}{' and the finished mark' if finished else ''}: "
-             f"`aia resume` evaluates round {event['round']} again",
-             Fix(drop_lines=(i, *finished), quarantine=(expected,)))
-    else:
+        # A kept episode feeds nothing either: evaluating the round again writes it again.
+        files = [(expected, problem, "its")] + ([] if problem else _kept_episode_problems(exam, event))
+        for file, problem, whose in files:
+            if problem is None:
+                continue
+            finished = tuple(j for j, e in enumerate(exam.lines) if e is not None and e["event"] == "finished")
+            move = f"move it to {QUARANTINE}/ and " if problem != MISSING else ""
+            _add(exam, file, f"{file}: {problem}",
+                 f"{move}drop {whose} journal line {i + 1}{' and the finished mark' if finished else ''}: "
+                 f"`aia resume` evaluates round {event['round']} again",
+                 Fix(drop_lines=(i, *finished), quarantine=(file,)))
+    elif problem is not None:
         _add(exam, expected, f"{expected}: {problem}",
              _rewind_advice(exam, i, _work_name(event), move=problem != MISSING), Fix(rewind_to=i))
 
@@ -257,7 +260,7 @@ def _file_problem(file: Path, event: dict) -> str | None:
     if not stat.S_ISREG(mode):
         return f"is {kind_of(mode)}, not a regular file"
     try:
-        if event["event"] in ("demo_saved", "episode_saved"):
+        if event["event"] in ("demo_saved", "episode_saved", "kept_episode"):
             episode = load_episode(file)
             for name, value in (("seed", episode.seed), ("length", episode.length)):
                 if name in event and event[name] != value:
@@ -275,6 +278,19 @@ def _file_problem(file: Path, event: dict) -> str | None:
     except (OSError, ValueError, RecursionError) as exc:
         return f"cannot be read ({type(exc).__name__}: {exc})"
     return None
+
+
+def _kept_episode_problems(exam: Examination, event: dict) -> list[tuple[str, str | None, str]]:
+    """The evaluation episodes an ``evaluated`` event says its round kept for review: each must be
+    a regular file that loads as an episode of that round (the review plays them)."""
+    count = event.get("kept_episodes")
+    out = []
+    for index in range(min(count, MAX_KEPT_EVAL_EPISODES) if isinstance(count, int) else 0):
+        file = kept_eval_file(event["round"], index)
+        problem = _file_problem(exam.session / file, {"event": "kept_episode"})
+        exam.files_checked += 1
+        out.append((file, problem, "its evaluation's"))
+    return out
 
 
 def _work_name(event: dict) -> str:
