@@ -20,6 +20,8 @@ PRESET=$2
 SEEDS=$3
 TASKS=${4:-"push_button pick_and_lift put_rubbish_in_bin close_microwave unplug_charger take_lid_off_saucepan"}
 [ -x "$WT/.venv/bin/aia" ] || { echo "$0: $WT has no .venv with aia installed (see the usage above)" >&2; exit 2; }
+ARCHIVER=$MAIN/.venv/bin/aia
+[ -x "$ARCHIVER" ] || { echo "$0: this checkout has no .venv: run \`make .venv/.installed\` first" >&2; exit 2; }
 if [ -n "$(git -C "$WT" status --porcelain --untracked-files=no)" ]; then
   echo "$0: $WT has uncommitted changes: a sweep runs only committed code" >&2
   exit 2
@@ -39,7 +41,9 @@ for S in $SEEDS; do
     rc=$?
     echo "$(date -u +%FT%TZ) $PRESET $T seed $S: exit $rc" >> "$LOG"
     [ $rc -eq 0 ] || exit $rc
-    (cd "$WT" && .venv/bin/aia bench archive "$DIR" --out "$ARCHIVE") >> "$DIR/sweep.out" 2>&1 || exit 1
+    # This checkout's archiver (it keeps the journals that `aia bench cost` reads); the results
+    # it copies are the worktree's.
+    "$ARCHIVER" bench archive "$DIR" --out "$ARCHIVE" >> "$DIR/sweep.out" 2>&1 || exit 1
     for try in 1 2 3 4 5 6; do  # another commit in this checkout may hold the index for a moment
       (cd "$MAIN" && git add docs/results/archive) >> "$LOG" 2>&1 || { sleep 10; continue; }
       (cd "$MAIN" && git diff --cached --quiet -- docs/results/archive) && break  # nothing new

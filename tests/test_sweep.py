@@ -225,8 +225,17 @@ def test_an_archive_holds_the_results_without_sessions_and_a_rerun_from_it_skips
     archive = tmp_path / "archive"
     assert main(["bench", "archive", str(directory), "--out", str(archive)]) == 0
     assert "archived 4 finished cell(s)" in capsys.readouterr().out
-    files = sorted(str(p.relative_to(archive)) for p in archive.rglob("*") if p.is_file())
-    assert not any("session" in f or f.startswith("shared") for f in files)
+    files = sorted(p.relative_to(archive) for p in archive.rglob("*") if p.is_file())
+    assert not any("session" in f.parts for f in files)
+    # Each finished session's journal sits beside where the session was: costs read it.
+    journals = [f for f in files if f.name == "journal.jsonl"]
+    assert {f.parts[0] for f in journals} == {"cells", "shared"}
+    for journal in journals:
+        assert (archive / journal).read_bytes() == (directory / journal.parent / "session" / journal.name).read_bytes()
+    assert all(f.name == "journal.jsonl" for f in files if f.parts[0] == "shared")
+    from aia_engine.bench.sweep.cost import sweep_costs
+
+    assert sweep_costs(archive) == sweep_costs(directory)
     ids = [c.id for c in load_sweep(str(toml)).cells]
     for i in ids:
         kept = archive / "cells" / i / "result.json"

@@ -113,7 +113,7 @@ def _add_sweep_parsers(bench_sub: argparse._SubParsersAction) -> None:
     arc.set_defaults(func=Command("aia_engine.cli.bench_results_commands:cmd_bench_archive"))
 
     cost = bench_sub.add_parser("cost", help="where a sweep's time went: each phase of every base and cell")
-    cost.add_argument("sweep_dir", metavar="SWEEPDIR", help="the sweep directory (not an archive: it reads the sessions)")
+    cost.add_argument("sweep_dir", metavar="SWEEPDIR", help="a sweep directory or its archive (it reads the sessions' journals)")
     cost.add_argument("--json", type=output_file, help="also write every figure to this JSON file")
     cost.set_defaults(func=Command("aia_engine.cli.bench_results_commands:cmd_bench_cost"))
 

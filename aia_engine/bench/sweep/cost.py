@@ -1,6 +1,7 @@
 """Where a sweep's time goes: each session's phases, read from its journal.
 
-A base session (``shared/``) holds round 0: recording the demonstrations, pre-training, the
+It reads a sweep directory or its archive (which keeps each session's journal). A base
+session (``shared/``) holds round 0: recording the demonstrations, pre-training, the
 first evaluation. A cell's session holds its rounds: teaching episodes, retraining, evaluation
 (its round 0 is its base's, repeated in its journal, and not counted again). Durations are the
 journal's own: a phase's ``seconds`` where the event records one, otherwise the time between the
@@ -16,6 +17,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from aia_engine.data.journal import read_journal
+from aia_engine.data.session import JOURNAL
 
 PHASES = ("demos", "pretraining", "teaching", "retraining", "evaluation")
 SHARED_EVENT = "shared_round_0"
@@ -50,14 +52,14 @@ def sweep_costs(directory: Path) -> dict:
     """Per base and per cell, the seconds of each phase; medians per method and kind."""
     directory = Path(directory)
     bases = {
-        str(p.parent.relative_to(directory / "shared")): session_phases(p / "journal.jsonl")
-        for p in sorted((directory / "shared").glob("*/*/session")) if (p / "journal.jsonl").is_file()
+        str(p.relative_to(directory / "shared")): session_phases(journal)
+        for p in sorted((directory / "shared").glob("*/*")) if (journal := _journal(p)) is not None
     }
     cells = {}
     for result_file in sorted((directory / "cells").glob("*/*/*/result.json")):
         result = json.loads(result_file.read_text())
-        journal = result_file.parent / "session" / "journal.jsonl"
-        if result.get("same_configuration_as") or not journal.is_file():
+        journal = _journal(result_file.parent)
+        if result.get("same_configuration_as") or journal is None:
             continue
         cells[result["id"]] = {"method": result["method"], "task": result["task"], "base": result["base"],
                                **session_phases(journal)}
@@ -74,6 +76,14 @@ def sweep_costs(directory: Path) -> dict:
         "median_cell": {m: _medians(v) for m, v in sorted(by_method.items())},
         "total_seconds": round(sum(_total(b) for b in bases.values()) + sum(_total(c) for c in cells.values()), 1),
     }
+
+
+def _journal(directory: Path) -> Path | None:
+    """A sweep's session journal, or an archive's copy of it beside where the session was."""
+    for journal in (directory / "session" / JOURNAL, directory / JOURNAL):
+        if journal.is_file():
+            return journal
+    return None
 
 
 def _total(phases: dict) -> float:

@@ -18,8 +18,10 @@ Cells are keyed by id, not by sweep, so presets run into one directory share eve
 have in common (table2's cells are fig7's).
 
 An archive (``SweepStore.archive``) is the same layout less the sessions: the manifests, the
-runs, and each cell's result.json and log.txt. It is small enough to commit, `aia bench report`
-reads it as it reads the sweep, and a sweep re-run into a copy of it skips the cells it holds.
+runs, each cell's result.json and log.txt, and the journal of each finished cell and base as
+``journal.jsonl`` beside where its session was. It is small enough to commit, `aia bench report`
+and `aia bench cost` read it as they read the sweep, and a sweep re-run into a copy of it skips
+the cells it holds.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from aia_engine.bench.sweep.config import Base, Cell, Sweep
 from aia_engine.data.atomic import write_bytes_atomic
 from aia_engine.data.journal import Journal, read_journal
 from aia_engine.data.lock import SessionLock
+from aia_engine.data.session import JOURNAL, Session
 from aia_engine.errors import AiaError
 
 RESULT = "result.json"
@@ -122,15 +125,21 @@ class SweepStore:
         return read_journal(path).events if path.exists() else []
 
     def archive(self, to: Path) -> list[Path]:
-        """Copy what the reports and a resumed sweep need, and no session, into ``to``: the
-        manifests, runs.jsonl, and each finished cell's result.json with its log.txt."""
-        wanted = [self.path / "runs.jsonl", *sorted((self.path / "sweeps").glob("*.json"))]
+        """Copy what the reports, `aia bench cost` and a resumed sweep need, and no session, into
+        ``to``: the manifests, runs.jsonl, each finished cell's result.json with its log.txt, and
+        the journals of finished cells and bases beside them (``journal.jsonl``, next to where
+        the session was: a resumed sweep never takes it for a session)."""
+        wanted = [(self.path / "runs.jsonl", None), *((p, None) for p in sorted((self.path / "sweeps").glob("*.json")))]
         for result in sorted((self.path / "cells").glob(f"**/{RESULT}")):
-            wanted += [result, result.with_name("log.txt")]
+            wanted += [(result, None), (result.with_name("log.txt"), None),
+                       (result.parent / "session" / JOURNAL, result.parent / JOURNAL)]
+        for base in sorted((self.path / "shared").glob("*/*/session")):
+            if (base / JOURNAL).is_file() and Session.open(base).state().finished:
+                wanted.append((base / JOURNAL, base.parent / JOURNAL))
         copied = []
-        for source in wanted:
+        for source, place in wanted:
             if source.is_file():
-                target = Path(to) / source.relative_to(self.path)
+                target = Path(to) / (place or source).relative_to(self.path)
                 target.parent.mkdir(parents=True, exist_ok=True)
                 write_bytes_atomic(target, source.read_bytes())
                 copied.append(target)
