@@ -8,13 +8,13 @@
 #   bench/sweep_by_seed.sh ../sweep-SHA table2 "0 1 2" [TASKS]
 #
 # SWEEP_DIR (default ../sweeps/run) holds the sessions; AIA_CACHE_DIR defaults to SWEEP_DIR/cache;
-# WORKERS defaults to 2. The archive is docs/results/archive of this checkout.
+# WORKERS defaults to 2. The archive is docs/results/archive of this checkout (or of CHECKOUT).
 set -u
 if [ $# -lt 3 ]; then
   echo "usage: $0 WORKTREE PRESET SEEDS [TASKS]  (e.g. $0 ../sweep-902c82c table2 \"0 1 2\")" >&2
   exit 2
 fi
-MAIN=$(cd "$(dirname "$0")/.." && pwd)
+MAIN=${CHECKOUT:-$(cd "$(dirname "$0")/.." && pwd)}  # CHECKOUT: for a copy of this script run elsewhere
 WT=$(cd "$1" && pwd) || { echo "$0: no worktree at $1" >&2; exit 2; }
 PRESET=$2
 SEEDS=$3
