@@ -16,7 +16,6 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
-from aia_engine.bench.sweep.config import EXECUTORS
 from aia_engine.bench.sweep.jobs import Job, run_job
 from aia_engine.errors import AiaError
 from aia_engine.teach.loop import Resources
