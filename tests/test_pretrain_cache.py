@@ -67,6 +67,10 @@ def test_the_simulators_light_robot_model_is_cached_there_too(tmp_path, monkeypa
     urdf = light_urdf()
     assert urdf.parent == tmp_path / "c" and urdf.name.startswith("panda_light_")
     assert "meshes/collision/" in urdf.read_text() and "meshes/visual/" not in urdf.read_text()
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv(ENV_VAR, str(tmp_path / "file"))  # no cache directory can be made there
+    elsewhere = light_urdf()
+    assert elsewhere.name == urdf.name and elsewhere.read_text() == urdf.read_text()
 
 
 def test_a_second_session_gets_round_0_from_the_cache_bit_for_bit(tmp_path):

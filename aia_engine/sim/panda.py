@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -62,8 +63,14 @@ def light_urdf() -> Path:
     text = (src_dir / "panda.urdf").read_text()
     text = text.replace("meshes/visual/", "meshes/collision/")
     text = text.replace("package://meshes/", f"{src_dir.as_posix()}/meshes/")
-    digest = hashlib.sha256(text.encode()).hexdigest()[:12]
-    out = cache_dir() / f"panda_light_{digest}.urdf"
+    name = f"panda_light_{hashlib.sha256(text.encode()).hexdigest()[:12]}.urdf"
+    try:
+        return _written(cache_dir() / name, text)
+    except OSError:  # an unusable cache loses only the reuse, here as for the work it caches
+        return _written(Path(tempfile.gettempdir()) / f"aia-studio-{os.getuid()}" / name, text)
+
+
+def _written(out: Path, text: str) -> Path:
     if not out.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_suffix(f".tmp{os.getpid()}")
