@@ -153,8 +153,12 @@ def test_keyboard_take_over_move_release_labels_the_saved_episode(tmp_path):
         assert episode.feedback[i] == expected
     assert episode.feedback[teacher[0]] == episode.feedback[teacher[-1]] == Feedback.IDLE
     assert sorted({a for a in applied.values() if a is not None}) == sent
-    agent = [Feedback(episode.feedback[i]) for i in range(episode.length) if i not in teacher]
-    assert agent.count(Feedback.BAD) == 1 and set(agent) == {Feedback.GOOD, Feedback.BAD}
+    # One press of bad marks the steps its 0.25 s latch reaches (at least one; more when the
+    # engine steps faster than the abort arrives): one run of them, after the hand-back.
+    bad = [i for i in range(episode.length) if episode.feedback[i] == Feedback.BAD]
+    assert bad and bad == list(range(bad[0], bad[-1] + 1)) and bad[0] > teacher[-1]
+    agent = {Feedback(episode.feedback[i]) for i in range(episode.length) if i not in teacher}
+    assert agent == {Feedback.GOOD, Feedback.BAD}
 
 
 def test_a_killed_engine_is_reported_and_its_session_resumes(tmp_path):
