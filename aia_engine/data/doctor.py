@@ -230,15 +230,15 @@ def _check_work_file(exam: Examination, i: int, event: dict) -> None:
         _add(exam, JOURNAL, f"{JOURNAL}: line {i + 1} names {named!r}, but the session keeps "
              f"{_work_name(event)} in {expected!r}", _rewind_advice(exam, i, _work_name(event)), Fix(rewind_to=i))
         return
-    problem = _file_problem(exam.session / expected, event)
+    problem = _file_problem(exam.session / expected, FILE_KINDS[event["event"]], event)
     exam.files_checked += 1
     if event["event"] == "evaluated":
         # A kept episode feeds nothing either: evaluating the round again writes it again.
         files = [(expected, problem, "its")] + ([] if problem else _kept_episode_problems(exam, event))
+        finished = tuple(j for j, e in enumerate(exam.lines) if e is not None and e["event"] == "finished")
         for file, problem, whose in files:
             if problem is None:
                 continue
-            finished = tuple(j for j, e in enumerate(exam.lines) if e is not None and e["event"] == "finished")
             move = f"move it to {QUARANTINE}/ and " if problem != MISSING else ""
             _add(exam, file, f"{file}: {problem}",
                  f"{move}drop {whose} journal line {i + 1}{' and the finished mark' if finished else ''}: "
@@ -249,8 +249,13 @@ def _check_work_file(exam: Examination, i: int, event: dict) -> None:
              _rewind_advice(exam, i, _work_name(event), move=problem != MISSING), Fix(rewind_to=i))
 
 
-def _file_problem(file: Path, event: dict) -> str | None:
-    """What is wrong with the file of ``event`` (None: it loads and matches its event)."""
+# What each journal event's file holds, which says how to check it.
+FILE_KINDS = {"demo_saved": "episode", "episode_saved": "episode", "trained": "checkpoint", "evaluated": "record"}
+
+
+def _file_problem(file: Path, kind: str, event: dict) -> str | None:
+    """What is wrong with ``file``, holding a ``kind`` of FILE_KINDS (None: it loads and matches
+    the seed, length or success rate that ``event`` gives of it)."""
     try:
         mode = os.lstat(file).st_mode
     except FileNotFoundError:
@@ -260,12 +265,12 @@ def _file_problem(file: Path, event: dict) -> str | None:
     if not stat.S_ISREG(mode):
         return f"is {kind_of(mode)}, not a regular file"
     try:
-        if event["event"] in ("demo_saved", "episode_saved", "kept_episode"):
+        if kind == "episode":
             episode = load_episode(file)
             for name, value in (("seed", episode.seed), ("length", episode.length)):
                 if name in event and event[name] != value:
                     return f"does not match its journal event ({name} {value}, the journal says {event[name]})"
-        elif event["event"] == "trained":
+        elif kind == "checkpoint":
             from aia_engine.policy.checkpoint import load_checkpoint  # torch: only when there is one
 
             load_checkpoint(file)
@@ -287,7 +292,7 @@ def _kept_episode_problems(exam: Examination, event: dict) -> list[tuple[str, st
     out = []
     for index in range(min(count, MAX_KEPT_EVAL_EPISODES) if isinstance(count, int) else 0):
         file = kept_eval_file(event["round"], index)
-        problem = _file_problem(exam.session / file, {"event": "kept_episode"})
+        problem = _file_problem(exam.session / file, "episode", {})
         exam.files_checked += 1
         out.append((file, problem, "its evaluation's"))
     return out

@@ -129,17 +129,19 @@ class SweepStore:
         ``to``: the manifests, runs.jsonl, each finished cell's result.json with its log.txt, and
         the journals of finished cells and bases beside them (``journal.jsonl``, next to where
         the session was: a resumed sweep never takes it for a session)."""
-        wanted = [(self.path / "runs.jsonl", None), *((p, None) for p in sorted((self.path / "sweeps").glob("*.json")))]
+        as_is = [self.path / "runs.jsonl", *sorted((self.path / "sweeps").glob("*.json"))]
+        journals = []  # each session's journal, kept in the folder that held the session
         for result in sorted((self.path / "cells").glob(f"**/{RESULT}")):
-            wanted += [(result, None), (result.with_name("log.txt"), None),
-                       (result.parent / "session" / JOURNAL, result.parent / JOURNAL)]
+            as_is += [result, result.with_name("log.txt")]
+            journals.append(result.parent / "session" / JOURNAL)
         for base in sorted((self.path / "shared").glob("*/*/session")):
             if (base / JOURNAL).is_file() and Session.open(base).state().finished:
-                wanted.append((base / JOURNAL, base.parent / JOURNAL))
+                journals.append(base / JOURNAL)
+        places = [(source, source) for source in as_is] + [(j, j.parent.parent / JOURNAL) for j in journals]
         copied = []
-        for source, place in wanted:
+        for source, place in places:
             if source.is_file():
-                target = Path(to) / (place or source).relative_to(self.path)
+                target = Path(to) / place.relative_to(self.path)
                 target.parent.mkdir(parents=True, exist_ok=True)
                 write_bytes_atomic(target, source.read_bytes())
                 copied.append(target)
