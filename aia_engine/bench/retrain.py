@@ -17,6 +17,7 @@ Both start from the same checkpoint and are scored on the same held-out episodes
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 import torch
@@ -84,14 +85,15 @@ def measure_retrain(
 
 def measure_pretrain(
     task: str = "pick_and_lift", updates: int = 500, long_factor: int = 2, method: str = "ceil",
-    every: int = 50, seed: int = 0,
+    every: int = 50, seed: int = 0, on_point: Callable[[dict], None] | None = None,
 ) -> dict:
     """Pre-training as a session runs it (all demonstrations, batches of the default size,
     constant learning rate) for ``updates * long_factor`` updates, the validation loss on the
     held-out demonstrations taken every ``every`` updates. With a constant learning rate and
     one seed, the first N updates of the long run are exactly an N-update run, so one run
     scores every shorter budget: ``budgets`` gives, for each N on the curve with 2N also on
-    it, loss(N) / loss(2N)."""
+    it, loss(N) / loss(2N). ``on_point`` gets each point of the curve as it is scored: a run of
+    an hour says where it stands, and one stopped early leaves its curve so far."""
     processing = method_named(method)
     demos, weights = pretraining_set(record(task, range(0, 20), perturb=False), processing)
     held_out, _ = pretraining_set(record(task, range(200, 206), perturb=False), processing)
@@ -114,6 +116,8 @@ def measure_pretrain(
         curve[epoch] = {"updates": epoch * batches, "train_loss": train_loss, "val_loss": evaluate_loss(policy, val),
                         "seconds": round(t - t0 - timing["validation"], 1)}
         timing["validation"] += time.perf_counter() - t
+        if on_point:
+            on_point(curve[epoch])
 
     report = train(policy, data, TrainConfig(epochs=long_epochs, seed=seed), progress=score)
     by_updates = {c["updates"]: c for c in curve.values()}

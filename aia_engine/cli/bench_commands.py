@@ -129,8 +129,12 @@ def cmd_bench_retrain(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_pretrain(args: argparse.Namespace) -> int:
+    def on_point(point: dict) -> None:
+        console.print(f"  after {point['updates']:>5} updates ({point['seconds']:>6.0f} s): training loss "
+                      f"{point['train_loss']:.4f}, validation loss {point['val_loss']:.4f}", highlight=False)
+
     r = measure_pretrain(args.task, updates=args.updates, long_factor=args.long_factor, method=args.method,
-                         seed=args.seed)
+                         seed=args.seed, on_point=on_point)
     short, long = r["runs"]["short"], r["runs"]["long"]
     console.print(
         f"{r['task']}: pre-training on {r['episodes']['demos']} demonstrations as {r['method']} processes them "
