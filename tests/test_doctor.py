@@ -220,6 +220,12 @@ def test_orphans_and_unfinished_writes_go_to_quarantine(session, capsys):
     assert len(journal_kinds(session)) == 10
 
 
+def test_a_pre_training_state_left_after_round_0_was_trained_is_an_orphan(session, capsys):
+    (session / "checkpoints" / "round_00.training.safetensors").write_bytes(b"left by a crash")
+    code, out = doctor(capsys, session)
+    assert code == 1 and "checkpoints/round_00.training.safetensors: on disk but not in the journal" in out
+
+
 def test_a_stale_lock_is_reported_and_removed_on_repair(session, capsys):
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
     (session / "lock").write_text(json.dumps({"pid": int(dead.stdout), "host": os.uname().nodename, "started": 0}))

@@ -40,7 +40,7 @@ from aia_engine.data.safe_paths import (
 )
 from aia_engine.data.session import (
     DESCRIPTION, JOURNAL, MAX_KEPT_EVAL_EPISODES, WORK_DIRS, WRITTEN_UNDER_LOCK, Session, SessionError,
-    SpecError, UnfinishedCreationError, kept_eval_file, unfinished_creation, work_file,
+    SpecError, UnfinishedCreationError, kept_eval_file, training_state_file, unfinished_creation, work_file,
 )
 from aia_engine.errors import AiaError
 
@@ -322,6 +322,8 @@ def _rewind_advice(exam: Examination, i: int, what: str, move: bool = False) -> 
 def _check_orphans(exam: Examination) -> None:
     """Files in the work folders that no event names, and unfinished writes beside the journal."""
     named = _work_files(exam.lines)
+    if not any(e is not None and e["event"] == "trained" and e["round"] == 0 for e in exam.lines):
+        named.add(training_state_file(0))  # a stopped pre-training's state, which `aia resume` takes up
     candidates = [(f.name, f) for f in sorted(exam.session.iterdir()) if TMP_MARK in f.name]
     for directory in WORK_DIRS:
         folder = exam.session / directory

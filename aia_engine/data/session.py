@@ -4,7 +4,9 @@
       session.json     immutable description: task, method, teacher, seed, rounds, versions
       journal.jsonl    append-only events, the source of truth on resume
       episodes/        demo_NNNNN.npz (initial demonstrations), rNN_eNNNNN.npz (round NN)
-      checkpoints/     round_NN.safetensors (round 00 = pre-training on the demonstrations)
+      checkpoints/     round_NN.safetensors (round 00 = pre-training on the demonstrations);
+                       round_00.training.safetensors while a pre-training stopped part-way
+                       waits to go on (aia_engine.policy.resume)
       evals/           round_NN.json (evaluation of that round's checkpoint); round_NN/episode_NNNNN.npz
                        (the first few episodes of that evaluation, kept for review at a reduced
                        frame rate: docs/format.md)
@@ -261,6 +263,10 @@ def checkpoint_file(round_: int) -> str:
     return f"checkpoints/round_{round_:02d}.safetensors"
 
 
+def training_state_file(round_: int) -> str:
+    return f"checkpoints/round_{round_:02d}.training.safetensors"
+
+
 def eval_file(round_: int) -> str:
     return f"evals/round_{round_:02d}.json"
 
@@ -321,6 +327,9 @@ class Session:
 
     def checkpoint_path(self, round_: int) -> Path:
         return self.path / checkpoint_file(round_)
+
+    def training_state_path(self, round_: int) -> Path:
+        return self.path / training_state_file(round_)
 
     def eval_path(self, round_: int) -> Path:
         return self.path / eval_file(round_)

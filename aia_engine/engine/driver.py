@@ -241,6 +241,8 @@ class Engine:
     # The status goes before the phase's own message, which an app may show in more detail.
 
     def _on_epoch(self, round_: int, epoch: int, loss: float, val: float | None) -> None:
+        if self.clock.done == 0 and epoch > 1:  # a pre-training resumed part-way reports where first
+            self.clock = PhaseClock(self.clock.total, done_at_start=epoch)
         fields = self.clock.report(epoch)
         self._send_status()
         self.writer.send(TrainProgress(round=round_, epoch=epoch, epochs=self.phase["total"],

@@ -15,6 +15,7 @@ from aia_engine.policy.config import TrainConfig
 from aia_engine.policy.dataset import SequenceDataset
 from aia_engine.policy.network import ConvLSTMPolicy
 from aia_engine.policy.normalise import Normaliser
+from aia_engine.policy.resume import Resume
 from aia_engine.policy.train import TrainReport, train
 
 
@@ -54,12 +55,14 @@ def fit_policy(
     progress: Callable[[int, float, float | None], None] | None = None,
     info: dict | None = None,
     val_episodes: Sequence[Episode] | None = None,
+    resume: Resume | None = None,
 ) -> tuple[Checkpoint, TrainReport]:
     """Train a policy (fine-tuning ``init`` when given) and wrap it as a checkpoint.
 
     Validation uses ``val_episodes`` when given (all of ``episodes`` then train), else holds out
     ``val_fraction`` of ``episodes``. Fine-tuning keeps the earlier normalisation (``norms``):
-    the network's inputs and outputs must mean what they meant when it was trained.
+    the network's inputs and outputs must mean what they meant when it was trained. ``resume``:
+    where a training stopped part-way is kept and taken up (aia_engine.policy.resume).
     """
     weights = list(weights) if weights is not None else [np.ones(ep.length, np.float32) for ep in episodes]
     if val_episodes is not None:
@@ -75,7 +78,7 @@ def fit_policy(
     if init is None:
         torch.manual_seed(config.seed)  # the initial weights too, whatever the process ran before
     policy = init if init is not None else ConvLSTMPolicy()
-    report = train(policy, data, config, val, progress)
+    report = train(policy, data, config, val, progress, resume)
     meta = {
         "task": episodes[0].task,
         "training_seeds": sorted({int(episodes[i].seed) for i in train_idx}),

@@ -20,6 +20,7 @@ import torch
 from aia_engine.policy.config import TrainConfig
 from aia_engine.policy.dataset import Batch, SequenceDataset
 from aia_engine.policy.network import ConvLSTMPolicy
+from aia_engine.policy.resume import Resume, restore_state, save_state
 
 
 @dataclass
@@ -110,17 +111,33 @@ def train(
     config: TrainConfig = TrainConfig(),
     val: SequenceDataset | None = None,
     progress: Callable[[int, float, float | None], None] | None = None,
+    resume: Resume | None = None,
 ) -> TrainReport:
-    """Train ``policy`` in place; ``progress(epoch, train_loss, val_loss)`` after each epoch."""
+    """Train ``policy`` in place; ``progress(epoch, train_loss, val_loss)`` after each epoch.
+
+    With ``resume``, a state kept there by this training stopped part-way is taken up (its last
+    epoch is reported at once), and the state is kept there as the training goes (aia_engine.
+    policy.resume); a state that cannot be used raises ``CheckpointError`` before anything is
+    changed.
+    """
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     shifts = torch.Generator().manual_seed(config.seed)
     optimiser = torch.optim.Adam(policy.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     report = TrainReport()
+    first = 0
+    restored = restore_state(resume, policy, optimiser, rng, shifts) if resume is not None else None
+    if restored is not None:
+        first, report.epochs, report.frames = restored.epoch, restored.epoch, restored.frames
+        report.train_loss, report.val_loss = restored.train_loss, restored.val_loss
+        if progress and first:
+            progress(first, report.train_loss[-1], report.val_loss[-1] if report.val_loss else None)
     policy.train()
     start = time.perf_counter()
-    for epoch in range(config.epochs):
+    earlier = restored.seconds if restored is not None else 0.0
+    saved = start
+    for epoch in range(first, config.epochs):
         losses, steps = [], []
         for batch in data.batches(config.batch_size, rng):
             if float(batch.weights.sum()) <= 0:
@@ -140,8 +157,17 @@ def train(
         if val_loss is not None:
             report.val_loss.append(val_loss)
         report.epochs = epoch + 1
+        report.seconds = earlier + time.perf_counter() - start
+        if resume is not None and epoch + 1 < config.epochs and time.perf_counter() - saved >= resume.every_s:
+            save_state(resume, epoch + 1, policy, optimiser, rng, shifts, report)
+            saved = time.perf_counter()
         if progress:
-            progress(epoch + 1, train_loss, val_loss)
-    report.seconds = time.perf_counter() - start
+            try:
+                progress(epoch + 1, train_loss, val_loss)
+            except BaseException:  # a stop asked for between epochs keeps every epoch done
+                if resume is not None and epoch + 1 < config.epochs:
+                    save_state(resume, epoch + 1, policy, optimiser, rng, shifts, report)
+                raise
+    report.seconds = earlier + time.perf_counter() - start
     policy.eval()
     return report

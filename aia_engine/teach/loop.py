@@ -35,6 +35,7 @@ from aia_engine.policy.checkpoint import CheckpointError, clone_policy, load_che
 from aia_engine.policy.config import TrainConfig
 from aia_engine.policy.evaluate import evaluate
 from aia_engine.policy.fit import fit_policy
+from aia_engine.policy.resume import Resume
 from aia_engine.tasks.env import TaskEnv
 from aia_engine.teach.demos import record_oracle_episode
 from aia_engine.teach.methods import method as method_named
@@ -236,22 +237,34 @@ def _pretrain(session: Session, method, progress: Progress, resources: Resources
         f"({epochs} epochs)"
     )
     progress.phase("training", 0, epochs)
-    t0 = time.perf_counter()
-    checkpoint, report = fit_policy(
-        demos, config, weights=weights, val_fraction=0.0,
-        progress=lambda e, loss, val: progress.train_epoch(0, e, loss, val),
-        info={"round": 0, "session": session.path.name},
-    )
+    resume = Resume(session.training_state_path(0), key)
+    if resume.path.is_file():
+        progress.message(f"pre-training goes on from where it stopped ({resume.path.name})")
+    try:
+        checkpoint, report = _fit_pretraining(session, demos, weights, config, progress, resume)
+    except CheckpointError as exc:
+        progress.message(f"ignored the kept state of a stopped pre-training: {exc.problem}; training from the start")
+        resume.path.unlink()
+        checkpoint, report = _fit_pretraining(session, demos, weights, config, progress, resume)
     path = session.checkpoint_path(0)
     save_checkpoint(checkpoint, path)
     figures = {
-        "seconds": round(time.perf_counter() - t0, 2), "epochs": epochs, "train_loss": report.train_loss[-1],
+        "seconds": round(report.seconds, 2), "epochs": epochs, "train_loss": report.train_loss[-1],
         "val_loss": report.val_loss[-1] if report.val_loss else None,
     }
     cache.put(key, path.read_bytes(), "safetensors", {**figures, "session": session.path.name}, determinants)
     session.journal.append(
         "trained", round=0, checkpoint=str(path.relative_to(session.path)), **figures,
         from_cache=False, cache_key=key,
+    )
+    resume.path.unlink(missing_ok=True)
+
+
+def _fit_pretraining(session: Session, demos, weights, config: TrainConfig, progress: Progress, resume: Resume):
+    return fit_policy(
+        demos, config, weights=weights, val_fraction=0.0,
+        progress=lambda e, loss, val: progress.train_epoch(0, e, loss, val),
+        info={"round": 0, "session": session.path.name}, resume=resume,
     )
 
 
