@@ -61,7 +61,7 @@ class SessionError(AiaError):
 
 
 # The start screen's defaults where the protocol's would keep an operator waiting: 20
-# demonstrations, 800 updates and 50 evaluation episodes take over 15 minutes before the first
+# demonstrations, 1600 updates and 50 evaluation episodes take about half an hour before the first
 # teaching episode on 2 cores; these take under 2 (measured in docs/results/README.md). The
 # protocol's budget is measured: docs/teaching.md, "The training budget".
 START_DEMOS = 5
@@ -114,7 +114,7 @@ class SessionSpec:
                                 start=START_EVAL_EPISODES)
     eval_workers: int = _count(2, 1, limits.MAX_WORKERS, "Eval workers", "evaluation worker processes",
                                option="workers")
-    pretrain_updates: int = _count(800, 1, limits.MAX_PRETRAIN_UPDATES, "Pre-train updates",
+    pretrain_updates: int = _count(1600, 1, limits.MAX_PRETRAIN_UPDATES, "Pre-train updates",
                                    "pre-training updates on the demonstrations", start=START_PRETRAIN_UPDATES)
     finetune_epochs: int = _count(15, 1, limits.MAX_FINETUNE_EPOCHS, "Fine-tune epochs", "fine-tuning epochs per round")
     name: str = field(default="", metadata={"max_length": limits.MAX_NAME_LENGTH, "help": "the session's name",
