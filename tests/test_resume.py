@@ -175,3 +175,17 @@ def test_a_session_whose_kept_state_is_damaged_trains_from_the_start(straight, n
                for m in messages)
     assert_same_tensors(straight, load_file(stopped.checkpoint_path(0)))
     assert not stopped.training_state_path(0).exists()
+
+
+def test_a_stop_whose_state_cannot_be_written_still_stops_for_its_own_reason(tmp_path, monkeypatch):
+    from aia_engine.data.atomic import DiskFullError
+    from aia_engine.policy import train as training
+
+    def disk_full(resume, *args):
+        raise DiskFullError(resume.path)
+
+    monkeypatch.setattr(training, "save_state", disk_full)
+    train_set, val = data()
+    with pytest.raises(Stop):  # not the disk-full error of the state's write
+        train(fresh(), train_set, CONFIG, val, stop_at(2), Resume(tmp_path / "state.safetensors", "key", 3600.0))
+    assert not (tmp_path / "state.safetensors").exists()

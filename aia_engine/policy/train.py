@@ -10,6 +10,7 @@ steps, not on padding.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -17,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from aia_engine.errors import AiaError
 from aia_engine.policy.config import TrainConfig
 from aia_engine.policy.dataset import Batch, SequenceDataset
 from aia_engine.policy.network import ConvLSTMPolicy
@@ -166,7 +168,8 @@ def train(
                 progress(epoch + 1, train_loss, val_loss)
             except BaseException:  # a stop asked for between epochs keeps every epoch done
                 if resume is not None and epoch + 1 < config.epochs:
-                    save_state(resume, epoch + 1, policy, optimiser, rng, shifts, report)
+                    with contextlib.suppress(OSError, AiaError):  # the stop's own reason is what is raised
+                        save_state(resume, epoch + 1, policy, optimiser, rng, shifts, report)
                 raise
     report.seconds = earlier + time.perf_counter() - start
     policy.eval()
