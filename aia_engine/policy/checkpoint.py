@@ -61,10 +61,20 @@ def save_checkpoint(checkpoint: Checkpoint, path: Path) -> None:
         "info": checkpoint.info,
     }
     tensors = {k: v.detach().contiguous() for k, v in checkpoint.policy.state_dict().items()}
+    write_bytes_atomic(Path(path), signed_safetensors(tensors, header))
+
+
+def signed_safetensors(tensors: dict, header: dict) -> bytes:
+    """A safetensors file of ``tensors`` with ``header`` as its aia metadata, and in it the
+    SHA-256 of the tensor bytes (``tensors_sha256``), so a flipped bit is found on load."""
     unsigned = save_tensors(tensors, metadata={METADATA_KEY: json.dumps(header)})
-    header["tensors_sha256"] = hashlib.sha256(_tensor_data(unsigned)).hexdigest()
-    data = save_tensors(tensors, metadata={METADATA_KEY: json.dumps(header)})  # same tensor bytes
-    write_bytes_atomic(Path(path), data)
+    signed = {**header, "tensors_sha256": tensors_digest(unsigned)}
+    return save_tensors(tensors, metadata={METADATA_KEY: json.dumps(signed)})  # same tensor bytes
+
+
+def tensors_digest(raw: bytes) -> str:
+    """The SHA-256 of a safetensors file's tensor bytes (everything after its header)."""
+    return hashlib.sha256(_tensor_data(raw)).hexdigest()
 
 
 def load_checkpoint(path: Path) -> Checkpoint:
@@ -80,7 +90,7 @@ def load_checkpoint(path: Path) -> Checkpoint:
             path, f"not an aia checkpoint (expected a .safetensors file written by aia: {exc})"
         ) from None
     digest = header.get("tensors_sha256")
-    if digest is not None and digest != hashlib.sha256(_tensor_data(raw)).hexdigest():
+    if digest is not None and digest != tensors_digest(raw):
         raise CheckpointError(
             path, "damaged checkpoint (its weights do not match the checksum written with them)"
         )

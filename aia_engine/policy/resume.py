@@ -13,8 +13,6 @@ read, is not used: the training starts again, and says why.
 
 from __future__ import annotations
 
-import hashlib
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,14 +20,12 @@ import numpy as np
 import torch
 from safetensors import SafetensorError
 from safetensors.torch import load as load_tensors
-from safetensors.torch import save as save_tensors
 
 from aia_engine.data.atomic import write_bytes_atomic
-from aia_engine.policy.checkpoint import CheckpointError, _read_file, _read_header, _tensor_data
+from aia_engine.policy.checkpoint import CheckpointError, _read_file, _read_header, signed_safetensors, tensors_digest
 from aia_engine.policy.network import ConvLSTMPolicy
 
 FORMAT = "aia-training-state-1"
-METADATA_KEY = "aia_checkpoint"  # the checkpoint's own header reader reads it
 SAVE_EVERY_S = 120.0  # a stop loses at most this much training, for a write of a few MB
 _ADAM_FIELDS = ("step", "exp_avg", "exp_avg_sq")
 
@@ -69,9 +65,7 @@ def save_state(
         "train_loss": report.train_loss, "val_loss": report.val_loss,
         "seconds": report.seconds, "frames": report.frames,
     }
-    unsigned = save_tensors(tensors, metadata={METADATA_KEY: json.dumps(header)})
-    header["tensors_sha256"] = hashlib.sha256(_tensor_data(unsigned)).hexdigest()
-    write_bytes_atomic(Path(resume.path), save_tensors(tensors, metadata={METADATA_KEY: json.dumps(header)}))
+    write_bytes_atomic(Path(resume.path), signed_safetensors(tensors, header))
 
 
 def restore_state(
@@ -94,7 +88,7 @@ def restore_state(
         raise CheckpointError(path, f"not a training state of this version (format {str(header.get('format'))[:40]})")
     if header.get("key") != resume.key:
         raise CheckpointError(path, "the state of another training (other data, settings or code)")
-    if header.get("tensors_sha256") != hashlib.sha256(_tensor_data(raw)).hexdigest():
+    if header.get("tensors_sha256") != tensors_digest(raw):
         raise CheckpointError(path, "damaged training state (its tensors do not match their checksum)")
     try:
         weights = {name[len("policy."):]: value for name, value in tensors.items() if name.startswith("policy.")}
