@@ -47,10 +47,12 @@ def tensors(session) -> dict:
 
 
 def assert_same_tensors(a: dict, b: dict) -> None:
+    """Bit for bit (a live state dict's tensors may be channels-last, so compared contiguous)."""
     assert a.keys() == b.keys()
     for name in a:
-        assert a[name].dtype == b[name].dtype and a[name].shape == b[name].shape
-        assert a[name].view(-1).view(torch.uint8).equal(b[name].view(-1).view(torch.uint8)), name
+        x, y = a[name].contiguous(), b[name].contiguous()
+        assert x.dtype == y.dtype and x.shape == y.shape
+        assert x.view(-1).view(torch.uint8).equal(y.view(-1).view(torch.uint8)), name
 
 
 def test_cache_dir_follows_the_environment(tmp_path, monkeypatch):

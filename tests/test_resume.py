@@ -17,9 +17,9 @@ from aia_engine.policy.network import ConvLSTMPolicy, PolicyConfig
 from aia_engine.policy.resume import Resume
 from aia_engine.policy.train import train
 from aia_engine.teach.loop import Progress, run_session
-from conftest import make_episode
-from test_pretrain_cache import make_session, trained0
 from aia_engine.teach.simulated import teacher_for
+from conftest import make_episode
+from test_pretrain_cache import assert_same_tensors, make_session, trained0
 
 SMALL = PolicyConfig(channels=(4, 8, 8), embedding=32, hidden=32)
 CONFIG = TrainConfig(epochs=4, batch_size=2, threads=1, seed=3)
@@ -27,15 +27,6 @@ CONFIG = TrainConfig(epochs=4, batch_size=2, threads=1, seed=3)
 
 class Stop(Exception):
     pass
-
-
-def assert_same_tensors(a: dict, b: dict) -> None:
-    """Bit for bit (a state dict's tensors may be channels-last, so compared contiguous)."""
-    assert a.keys() == b.keys()
-    for name in a:
-        x, y = a[name].contiguous(), b[name].contiguous()
-        assert x.dtype == y.dtype and x.shape == y.shape
-        assert x.view(-1).view(torch.uint8).equal(y.view(-1).view(torch.uint8)), name
 
 
 def data():
