@@ -114,7 +114,7 @@ def screen_text(app) -> str:
     return "\n".join(strip.text for strip in app.screen._compositor.render_strips())
 
 
-async def until(pilot, condition, timeout: float = 5.0) -> None:
+async def until(pilot, condition, timeout: float = 10.0) -> None:
     loop = asyncio.get_running_loop()
     deadline = loop.time() + timeout
     while not condition():
@@ -159,7 +159,7 @@ def test_the_review_screen_shows_hostile_names_literally(tmp_path):
             names = [s.name for s in app.screen.sessions]
             table.move_cursor(row=names.index(damaged.name))
             await pilot.press("enter")  # a damaged session says so in a notification
-            await pilot.pause(0.3)
+            await until(pilot, lambda: "damaged: journal.jsonl" in "\n".join(notifications(app)))
             listed = screen_text(app) + "\n".join(notifications(app))
             table.move_cursor(row=names.index(session.name))
             await pilot.press("enter")
@@ -189,11 +189,12 @@ def test_the_teach_screen_shows_hostile_engine_text_literally(tmp_path):
             client.hello(session=str(session), task=TASK, method=RICH, teacher=TEACHER,
                          stage_names=[TASK, CLICK], rounds=1, episodes_per_round=1, interactive=False)
             client.emit(type="log", level="warning", text=f"{CLICK} said {TITLE}")
-            await pilot.pause(0.5)
+            await until(pilot, lambda: f"{CLICK} said" in screen_text(app) + "\n".join(notifications(app)))
             live = screen_text(app) + "\n".join(notifications(app))
             client.emit(type="error", message=f"{TEACHER} failed")
             client.die(1, last_words=f"{CLEAR}{OPEN}")
-            await pilot.pause(0.6)
+            await until(pilot, lambda: "failed" in (shown := screen_text(app) + "\n".join(notifications(app)))
+                        and f"\\x1b[2J{OPEN}" in shown)
             return live, screen_text(app) + "\n".join(notifications(app)), app.return_code
 
     live, died, code = asyncio.run(teach())

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from textual.command import CommandPalette
 from textual.widgets import Footer, Select, TabbedContent
 from textual.widgets._select import SelectOverlay
 
@@ -105,12 +106,26 @@ def make_app(root: Path, tmp_path: Path, session: Path | None = None, **kwargs) 
                   client_factory=FakeClient.factory(session), **kwargs)
 
 
-async def until(pilot, condition, timeout: float = 5.0) -> None:
+async def until(pilot, condition, timeout: float = 10.0, what=lambda: "") -> None:
+    """Wait for ``condition`` (a fixed pause before an assertion is too short when the machine
+    is loaded); ``what()`` says what the app showed if it never came."""
     deadline = time.monotonic() + timeout
     while not condition():
-        assert time.monotonic() < deadline, "timed out waiting for the app"
+        assert time.monotonic() < deadline, f"timed out waiting for the app{what()}"
         await pilot.pause(0.05)
     await pilot.pause(0.1)  # and let the screen paint what made it true
+
+
+async def shows(pilot, app, *present: str, absent: tuple[str, ...] = (), footer: str = "^q Quit") -> str:
+    """The screen once it shows every ``present`` text and none of ``absent``, its footer drawn
+    (a footer repaints after its bindings change, on a loaded machine some frames later; where
+    its keys do not all fit, ``footer="^p palette"``, which always does)."""
+    def drawn() -> bool:
+        text = screen_text(app)
+        return footer in text and all(p in text for p in present) and not any(a in text for a in absent)
+
+    await until(pilot, drawn, what=lambda: f"; the screen:\n{screen_text(app)}")
+    return screen_text(app)
 
 
 async def teach(pilot, app) -> FakeClient:
@@ -254,11 +269,8 @@ async def test_start_screen_starts_a_session_with_the_form(root, tmp_path):
     app = make_app(root, tmp_path, engine_options={"demos": 3})
     async with app.run_test(size=(100, 30)) as pilot:
         await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
-        await pilot.pause(0.2)
-        text = screen_text(app)
-        for expected in ("New session", "Sessions", "lift the [red] block", "correct trajectory → grasp",
-                         "unfinished 1/2", "Start (ctrl+s)"):
-            assert expected in text
+        await shows(pilot, app, "New session", "Sessions", "lift the [red] block", "correct trajectory → grasp",
+                    "unfinished 1/2", "Start (ctrl+s)")
         assert_laid_out(app.screen)
         app.screen.query_one("#rounds").value = "4"
         await pilot.press("ctrl+s")
@@ -281,7 +293,7 @@ async def test_task_and_method_lists_open_on_the_catalogs_choices(root, tmp_path
             assert not widget.disabled and widget.value == next(iter(names))
             widget.focus()
             await pilot.press("enter")
-            await pilot.pause(0.2)
+            await until(pilot, lambda: widget.query_one(SelectOverlay).option_count == len(names))
             overlay = widget.query_one(SelectOverlay)
             shown = [str(overlay.get_option_at_index(i).prompt) for i in range(overlay.option_count)]
             assert shown == list(names)  # no greyed "loading…" (or blank) entry above them
@@ -365,13 +377,12 @@ async def test_take_over_move_release_is_what_the_episode_records(root, tmp_path
         kinds = ["agent", "agent", "idle", "operator", "operator", "agent", "bad"]
         assert app.screen.query_one(ControlTimeline).kinds == kinds
         saved = client.end_episode()
-        await pilot.pause(0.2)
+        await shows(pilot, app, "episode 1 saved")
         assert episode_controls(saved) == kinds
-        assert "episode 1 saved" in screen_text(app)
         client.emit(type="finished", session=str(client.session), complete=True, reason="finished")
         client.alive = False  # a finished engine exits: that is no error
-        await pilot.pause(0.2)
-        assert not isinstance(app.screen, EngineDiedScreen) and "session finished" in screen_text(app)
+        await shows(pilot, app, "session finished")
+        assert not isinstance(app.screen, EngineDiedScreen)
         await pilot.press("o")
         await until(pilot, lambda: isinstance(app.screen, ReviewScreen) and app.screen.detail is not None)
         assert "r1 e0" in str(app.screen.query_one("#review-episodes").get_row_at(1)[0])
@@ -417,12 +428,9 @@ async def test_teach_screen_shows_everything_at_its_sizes(root, tmp_path, size):
     async with app.run_test(size=size) as pilot:
         client = await teach(pilot, app)
         await step(pilot, client, 4)
-        await pilot.pause(0.3)
-        text = screen_text(app)
-        for expected in ("wrist", "scene", "AGENT in control", "space take over", "round 1/2 · episode 1/2",
-                         "step 3", "correct trajectory", "grasp [b]block[/b]", "N_pos 4", "α 1.20",
-                         "█ agent", "space Take over"):
-            assert expected in text, expected
+        text = await shows(pilot, app, "wrist", "scene", "AGENT in control", "space take over",
+                           "round 1/2 · episode 1/2", "step 3", "correct trajectory", "grasp [b]block[/b]",
+                           "N_pos 4", "α 1.20", "█ agent", "space Take over")
         assert "\x1b" not in text
         assert_laid_out(app.screen)
         wrist = app.screen.query_one("#wrist", CameraView).canvas
@@ -440,16 +448,12 @@ async def test_retraining_then_evaluation_then_the_scoreboard(root, tmp_path):
         client = await teach(pilot, app)
         client.emit(type="status", phase="training", round=1, total=15, paused=False, speed=1.0)
         client.emit(type="train_progress", round=1, epoch=3, epochs=15, loss=0.12345, val_loss=None)
-        await pilot.pause(0.2)
-        assert "epoch 3/15" in screen_text(app) and "loss 0.1235" in screen_text(app)
+        await shows(pilot, app, "epoch 3/15", "loss 0.1235")
         client.emit(type="status", phase="evaluating", round=1, total=4, paused=False, speed=1.0)
         client.emit(type="eval_progress", round=1, done=2, total=4)
-        await pilot.pause(0.2)
-        assert "2/4 episodes" in screen_text(app)
+        await shows(pilot, app, "2/4 episodes")
         client.emit(type="round_done", round=1, record={"round": 1, "success_rate": 0.5, "stage_rates": [1.0, 0.75, 0.5]})
-        await pilot.pause(0.2)
-        text = screen_text(app)
-        assert "R1" in text and "75%" in text and "round 1 evaluated: success 50%" in text
+        await shows(pilot, app, "R1", "75%", "round 1 evaluated: success 50%")
 
 
 @sync
@@ -473,8 +477,8 @@ async def test_a_dead_engine_is_reported_and_the_session_resumes(root, tmp_path)
         await until(pilot, lambda: len(FakeClient.instances) == 2 and app.screen.client is FakeClient.instances[1])
         assert FakeClient.instances[1].resumed and FakeClient.instances[1].session == session
         assert saved.exists() and (session / "journal.jsonl").read_bytes() == journal
-        await pilot.pause(0.3)
-        assert re.search(r"R0\s+R1", screen_text(app))  # the rounds already evaluated, read from disk
+        await until(pilot, lambda: re.search(r"R0\s+R1", screen_text(app)),  # the rounds already evaluated,
+                    what=lambda: f"; the screen:\n{screen_text(app)}")  # read from disk
 
 
 @sync
@@ -488,8 +492,7 @@ async def test_engine_that_fails_to_start_is_reported(root, tmp_path):
                  client_factory=Broken, start={"task": "x", "method": "aia"})
     async with app.run_test(size=(100, 30)) as pilot:
         await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
-        await pilot.pause(0.3)
-        assert "unknown task 'x'" in screen_text(app)
+        await shows(pilot, app, "unknown task 'x'")
 
 
 @sync
@@ -529,10 +532,9 @@ async def test_help_screen_and_command_palette_list_the_keys(root, tmp_path):
         await pilot.press("escape")
         assert isinstance(app.screen, TeachScreen)
         await pilot.press("ctrl+p")
-        await pilot.pause(0.2)
+        await until(pilot, lambda: isinstance(app.screen, CommandPalette))
         await pilot.press(*"pause / resume")
-        await pilot.pause(0.3)
-        assert "key: p" in screen_text(app)
+        await until(pilot, lambda: "key: p" in screen_text(app), what=lambda: f"; the screen:\n{screen_text(app)}")
         await pilot.press("enter")
         await until(pilot, lambda: client.sent)
         assert client.sent == [{"type": "pause", "on": True}]
@@ -557,9 +559,8 @@ async def test_quit_asks_first_and_stops_the_engine(root, tmp_path):
 async def test_a_small_terminal_says_so(root, tmp_path):
     app = make_app(root, tmp_path)
     async with app.run_test(size=(70, 20)) as pilot:
-        await pilot.pause(0.2)
-        assert isinstance(app.screen, TooSmallScreen)
-        assert "The terminal is 70×20; AIA Studio needs at least 80×24" in screen_text(app)
+        await until(pilot, lambda: isinstance(app.screen, TooSmallScreen)
+                    and "The terminal is 70×20; AIA Studio needs at least 80×24" in screen_text(app))
 
 
 @sync
@@ -599,45 +600,33 @@ async def test_review_lists_sessions_even_with_damaged_ones(root, tmp_path):
     app = make_app(root, tmp_path, review=True)
     async with app.run_test(size=(100, 30)) as pilot:
         await until(pilot, lambda: isinstance(app.screen, ReviewScreen) and app.screen.sessions)
-        await pilot.pause(0.2)
-        text = screen_text(app)
-        assert "damaged: session.json" in text and "damaged: journal.jsonl" in text
-        assert "a-good" in text and "finished" in text
+        await shows(pilot, app, "damaged: session.json", "damaged: journal.jsonl", "a-good", "finished")
         assert_laid_out(app.screen)
         table = app.screen.query_one("#review-sessions")
         table.move_cursor(row=[s.name for s in app.screen.sessions].index("c-bad-journal"))
-        await pilot.pause(0.2)
-        assert "damaged: journal.jsonl: line 4 is not valid JSON; run `aia doctor`" in screen_text(app)
+        await shows(pilot, app, "damaged: journal.jsonl: line 4 is not valid JSON; run `aia doctor`")
         table.move_cursor(row=[s.name for s in app.screen.sessions].index("b-bad-description"))
         await pilot.press("enter")
-        await pilot.pause(0.2)
-        assert "damaged: session.json is damaged (JSONDecodeError)" in screen_text(app)
+        await shows(pilot, app, "damaged: session.json is damaged (JSONDecodeError)")
         assert app.screen.detail is None  # nothing opened; the list still works
         table.move_cursor(row=[s.name for s in app.screen.sessions].index("a-good"))
         await pilot.press("enter")
         await until(pilot, lambda: app.screen.detail is not None)
-        await pilot.pause(0.2)
-        text = screen_text(app)
-        for expected in ("Success per round", "pre", "50%", "Stage success over rounds", "grasp [b]block[/b]",
-                         "▃▅▇", "0.50"):
-            assert expected in text, expected
+        await shows(pilot, app, "Success per round", "pre", "50%", "Stage success over rounds",
+                    "grasp [b]block[/b]", "▃▅▇", "0.50")
         await pilot.press("3")
-        await pilot.pause(0.2)
-        text = screen_text(app)
-        assert "demo 0" in text and "r1 e0" in text and "r2 e0" in text
+        await shows(pilot, app, "demo 0", "r1 e0", "r2 e0")
         await pilot.press("down", "enter")
         await until(pilot, lambda: app.screen.query_one(PlaybackPane).playback is not None)
-        await pilot.pause(0.2)
+        await shows(pilot, app, "r1 e0 · step 1/12 · agent", footer="^p palette")
         pane = app.screen.query_one(PlaybackPane)
-        assert "r1 e0 · step 1/12 · agent" in screen_text(app)
         await pilot.press("right", "right", "right")
         assert pane.position == 3 and "step 4/12 · bad" in screen_text(app)
         await pilot.press("end")
         assert pane.position == 11
         await pilot.press("home")
         assert pane.position == 0
-        await pilot.pause(0.3)
-        assert pane.query_one("#review-wrist", CameraView).canvas.picture is not None
+        await until(pilot, lambda: pane.query_one("#review-wrist", CameraView).canvas.picture is not None)
         assert_laid_out(app.screen)
 
 
@@ -663,9 +652,7 @@ async def test_untrusted_names_are_shown_literally(root, tmp_path):
     app = make_app(root, tmp_path, review=True)
     async with app.run_test(size=(100, 30)) as pilot:
         await until(pilot, lambda: isinstance(app.screen, ReviewScreen) and app.screen.sessions)
-        await pilot.pause(0.2)
-        text = screen_text(app)
-        assert "[bold]x\\x1b[31m" in text and "[red]task[/r" in text  # escaped as the CLI shows it
+        await shows(pilot, app, "[bold]x\\x1b[31m", "[red]task[/r")  # escaped as the CLI shows it
         table = app.screen.query_one("#review-sessions")
         table.move_cursor(row=[s.name for s in app.screen.sessions].index("[bold]x\x1b[31m"))
         await pilot.press("enter")

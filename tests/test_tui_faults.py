@@ -165,9 +165,10 @@ async def test_the_review_screens_fit_80x24_after_a_shrink(root, tmp_path):
     async with app.run_test(size=(120, 40)) as pilot:
         await until(pilot, lambda: isinstance(app.screen, ReviewScreen) and app.screen.detail is not None)
         await pilot.resize_terminal(80, 24)
-        for tab in ("1", "2", "3", "4"):
-            await pilot.press(tab)
-            await pilot.pause(0.2)
+        for key, tab in (("1", "sessions"), ("2", "rounds"), ("3", "episodes"), ("4", "playback")):
+            await pilot.press(key)
+            await until(pilot, lambda: app.screen.query_one(TabbedContent).active == tab)
+            await pilot.pause(0.2)  # and its content laid out
             assert_laid_out(app.screen)
             lines = screen_text(app).splitlines()
             assert len(lines) == 24 and all(len(line) <= 80 for line in lines)

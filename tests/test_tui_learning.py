@@ -27,7 +27,7 @@ from aia_tui.components.review import PlaybackPane, ReviewScreen
 from aia_tui.sessions import KeptEvaluation, LossCurve, kept_header, kept_steps, load_kept_playback, loss_curves
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_tui import make_app, screen_text, sync, until  # noqa: E402
+from test_tui import make_app, screen_text, shows, sync, until  # noqa: E402
 from tui_fakes import STAGES, FakeClient, gradient, make_session, write_episode  # noqa: E402
 
 LOSSES = {0: [2.0, 0.9, 0.5, 0.2, 0.1], 1: [0.12, 0.08], 2: [0.07, 0.05]}
@@ -106,8 +106,7 @@ async def test_the_charts_show_the_figures_of_a_known_session(root, tmp_path):
         await open_review(pilot, app)
         await pilot.press("5")
         await until(pilot, lambda: app.screen.query_one(TabbedContent).active == "charts")
-        await pilot.pause(0.3)
-        text = screen_text(app)
+        text = await shows(pilot, app, "Success per round (bars) with its 95% interval", "epoch (log loss axis)")
         # success per round, with its 95% interval (tui_fakes journals 0.25 * round and rate + 0.3)
         assert "Success per round (bars) with its 95% interval" in text
         assert "pre 0% (95% 0%–30%) · r1 25% (95% 0%–55%) · r2 50% (95% 0%–80%)" in text
@@ -149,9 +148,9 @@ async def test_the_loss_chart_follows_training_epoch_by_epoch():
                                       "loss": loss, "val_loss": None})
         chart.add_train_progress({"round": True, "epoch": "2", "loss": 9.0})  # malformed: ignored
         chart.add_train_progress({"round": 1, "epoch": 2, "loss": float("nan")})  # epoch 2 again: replaced
-        await pilot.pause(0.2)
+        await until(pilot, lambda: "pre: 2 epochs, 0.9000 → 0.4000 · r1: 2 epochs, 0.5000 → 0.5000" in screen_text(app),
+                    what=lambda: f"; the screen:\n{screen_text(app)}")
         assert chart.curves == (LossCurve(0, (0.9, 0.4)), LossCurve(1, (0.5, None)))
-        assert "pre: 2 epochs, 0.9000 → 0.4000 · r1: 2 epochs, 0.5000 → 0.5000" in screen_text(app)
 
 
 # -- kept evaluation episodes --------------------------------------------------------------------
@@ -169,12 +168,9 @@ async def test_review_lists_and_plays_a_kept_evaluation_episode_beside_a_teachin
         screen = await open_review(pilot, app)
         await pilot.press("6")
         await until(pilot, lambda: screen.query_one(TabbedContent).active == "evaluations")
-        await pilot.pause(0.2)
-        text = screen_text(app)
-        for row in ("pre    episode 0   5000        no success  9      5", "1      episode 1   5011        success",
-                    "2      episode 0   5020"):
-            assert row in text, row
-        assert "evals/round_00/episode_00000.npz · enter: play it beside a teaching episode" in text
+        await shows(pilot, app, "pre    episode 0   5000        no success  9      5",
+                    "1      episode 1   5011        success", "2      episode 0   5020",
+                    "evals/round_00/episode_00000.npz · enter: play it beside a teaching episode")
         await pilot.press("enter")  # round 0's first: beside demonstration 0, its policy's only data
         evaluation, teaching = screen.query_one("#compare-eval", PlaybackPane), screen.query_one("#compare-teach",
                                                                                                 PlaybackPane)
@@ -183,8 +179,8 @@ async def test_review_lists_and_plays_a_kept_evaluation_episode_beside_a_teachin
         assert "evaluation · policy of pre-training" in text and "teaching: demo 0" in text
         assert "pre eval 0 · step 1/9 · agent · no success" in text and "demo 0 · step 1/5 · demo" in text
         await pilot.press("right", "right")  # the kept frames are control steps 1, 3, 5, ... (from 1)
-        await pilot.pause(0.1)
-        assert evaluation.position == 2 and "pre eval 0 · step 5/9 · agent" in screen_text(app)
+        await shows(pilot, app, "pre eval 0 · step 5/9 · agent")
+        assert evaluation.position == 2
         assert "stages reached: correct trajectory, grasp [b]block[/b]" in screen_text(app)
         assert np.array_equal(evaluation.playback.frames[2], gradient(128, 128, 7 * 4))
         await pilot.press("end")
@@ -195,10 +191,8 @@ async def test_review_lists_and_plays_a_kept_evaluation_episode_beside_a_teachin
         table.move_cursor(row=3)
         await pilot.press("enter")
         await until(pilot, lambda: evaluation.label == "r1 eval 1" and teaching.label == "r1 e0")
-        await pilot.pause(0.2)
-        text = screen_text(app)
-        assert "evaluation · policy of round 1" in text and "teaching: r1 e0" in text
-        assert "r1 eval 1 · step 1/9 · agent · success" in text and "r1 e0 · step 1/12 · agent" in text
+        await shows(pilot, app, "evaluation · policy of round 1", "teaching: r1 e0",
+                    "r1 eval 1 · step 1/9 · agent · success", "r1 e0 · step 1/12 · agent")
         await pilot.press("t")  # the round's next teaching episode, and round again to the first
         await until(pilot, lambda: teaching.label == "r1 e1" and teaching.playback.length == 4)
         assert evaluation.label == "r1 eval 1" and "teaching: r1 e1" in screen_text(app)
@@ -219,8 +213,7 @@ async def test_a_session_that_kept_nothing_says_so(root, tmp_path):
     async with app.run_test(size=(100, 30)) as pilot:
         await open_review(pilot, app)
         await pilot.press("6")
-        await pilot.pause(0.3)
-        assert "no evaluation episodes were kept in this session" in screen_text(app)
+        await shows(pilot, app, "no evaluation episodes were kept in this session")
         await pilot.press("enter")
         await pilot.pause(0.3)
         assert app.screen.query_one("#compare-eval", PlaybackPane).playback is None
@@ -355,11 +348,10 @@ async def test_the_review_shows_why_a_kept_episode_is_refused_and_plays_nothing(
         await pilot.pause(0.2)
         table = screen.query_one("#review-kept")
         table.move_cursor(row=2)
-        await pilot.pause(0.2)
-        text = screen_text(app)
-        assert "1      episode 0               damaged" in text
-        assert "evals/round_01/episode_00000.npz: damaged: damaged or not an episode file (actions is an array of " \
-               "objects, which only unpickling reads)" in words(text)  # in full, however it wraps
+        refused = ("evals/round_01/episode_00000.npz: damaged: damaged or not an episode file (actions is an array "
+                   "of objects, which only unpickling reads)")  # in full, however it wraps
+        await until(pilot, lambda: "1      episode 0               damaged" in screen_text(app)
+                    and refused in words(screen_text(app)), what=lambda: f"; the screen:\n{screen_text(app)}")
         await pilot.press("enter")
         await until(pilot, lambda: any(n.title == "cannot play the episode" for n in app._notifications))
         refusal = next(n for n in app._notifications if n.title == "cannot play the episode")
@@ -367,9 +359,7 @@ async def test_the_review_shows_why_a_kept_episode_is_refused_and_plays_nothing(
                                         "objects, which only unpickling reads)") and refusal.severity == "error"
         assert screen.query_one("#compare-eval", PlaybackPane).playback is None
         table.move_cursor(row=5)
-        await pilot.pause(0.2)
-        assert "evals/round_02/episode_00001.npz: damaged: is a FIFO (named pipe), not an episode file" in \
-            screen_text(app)
+        await shows(pilot, app, "evals/round_02/episode_00001.npz: damaged: is a FIFO (named pipe), not an episode file")
         table.move_cursor(row=4)  # the sound ones still play
         await pilot.press("enter")
         await until(pilot, lambda: screen.query_one("#compare-eval", PlaybackPane).label == "r2 eval 0")

@@ -23,7 +23,7 @@ from aia_tui.components.progress import eta_text
 from aia_tui.components.teach import TeachScreen
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_tui import CATALOG, make_app, screen_text, step, sync, teach, until  # noqa: E402
+from test_tui import CATALOG, make_app, screen_text, shows, step, sync, teach, until  # noqa: E402
 from tui_fakes import FakeClient, make_session  # noqa: E402
 
 START = {"task": "pick_and_lift", "method": "aia", "teacher": "keyboard"}
@@ -39,17 +39,6 @@ async def attached(pilot, app) -> FakeClient:
     """The fake engine, once the teach screen has it (before any episode)."""
     await until(pilot, lambda: FakeClient.instances and isinstance(app.screen, TeachScreen) and app.screen.client)
     return FakeClient.instances[-1]
-
-
-async def shows(pilot, app, *present: str, absent: tuple[str, ...] = ()) -> str:
-    """The screen once it shows every ``present`` text and none of ``absent``, its footer drawn
-    (a footer repaints after its bindings change, on a loaded machine some frames later)."""
-    def drawn() -> bool:
-        text = screen_text(app)
-        return "^q Quit" in text and all(p in text for p in present) and not any(a in text for a in absent)
-
-    await until(pilot, drawn)
-    return screen_text(app)
 
 
 def footer_keys(app) -> dict[str, str]:
