@@ -27,7 +27,7 @@ from aia_tui.components.export import ExportScreen
 from aia_tui.components.fields import CountField, count_in_range
 from aia_tui.components.review import PlaybackPane, ReviewScreen
 from aia_tui.components.start import StartScreen
-from aia_tui.components.tables import fit_widths
+from aia_tui.components.tables import fit_tail, fit_widths
 from aia_tui.components.teach import TeachScreen
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -98,6 +98,34 @@ def test_columns_give_way_where_they_have_most_to_spare():
     assert fit_widths([(10, 4), (6, 6), (8, 2)], 20) == [8, 6, 6]
     assert fit_widths([(10, 4), (6, 6), (8, 2)], 12) == [4, 6, 2]  # the least of each; it scrolls
     assert fit_widths([], 5) == []
+
+
+def test_a_path_too_long_for_its_line_keeps_its_end():
+    assert fit_tail("/a/b/session", 12) == "/a/b/session"
+    assert fit_tail("/a/b/session", 11) == "…/b/session"
+    assert fit_tail("/a/b/session", 8) == "…session"
+    assert fit_tail("/a/宽/x", 5) == "…宽/x"  # a wide character takes two cells
+    assert fit_tail("/a/宽/x", 4) == "…/x"  # and does not fit in one
+    assert fit_tail("abc", 1) == "…" and fit_tail("abc", 0) == ""
+
+
+@sync
+async def test_a_damaged_session_in_a_deep_directory_still_says_what_is_wrong(tmp_path):
+    """The detail line under the sessions gives the path one line, its start cut off, so the
+    problem below it stays in view whatever the path's length and after a resize."""
+    root = tmp_path.joinpath(*["a-rather-long-directory-name"] * 6, "sessions")
+    (make_session(root, "b-bad-description") / "session.json").write_text("{ not json")
+    app = make_app(root, tmp_path, review=True)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: isinstance(app.screen, ReviewScreen) and app.screen.sessions)
+        table = app.screen.query_one("#review-sessions")
+        table.move_cursor(row=[s.name for s in app.screen.sessions].index("b-bad-description"))
+        await until(pilot, lambda: "damaged: session.json is damaged (JSONDecodeError)" in screen_text(app))
+        assert "…" in screen_text(app) and "name/sessions/b-bad-description" in screen_text(app)
+        await pilot.resize_terminal(80, 24)
+        await until(pilot, lambda: "damaged: session.json is damaged (JSONDecodeError)" in screen_text(app)
+                    and all(len(line) <= 80 for line in screen_text(app).splitlines()))
+        assert "name/sessions/b-bad-description" in screen_text(app)
 
 
 @sync

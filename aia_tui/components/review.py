@@ -25,7 +25,7 @@ from aia_tui.components.export import ExportScreen
 from aia_tui.components.learning import LossChart, StageChart, SuccessChart
 from aia_tui.components.scoreboard import percent
 from aia_tui.components.start import session_status
-from aia_tui.components.tables import FittedTable
+from aia_tui.components.tables import FittedTable, fit_tail
 from aia_tui.components.timeline import ControlTimeline, timeline_text
 from aia_tui.messages import (
     PlaybackFailed,
@@ -219,6 +219,7 @@ class ReviewScreen(Screen):
         super().__init__()
         self.initial = Path(session) if session else None
         self.sessions: list[SessionSummary] = []
+        self.highlighted: SessionSummary | None = None
         self.detail: SessionDetail | None = None
         self.kept_headers: dict[tuple[int, int], KeptHeader | str] = {}
         self.compared: tuple[KeptEvaluation, EpisodeSummary | None] | None = None
@@ -281,16 +282,27 @@ class ReviewScreen(Screen):
 
     @on(DataTable.RowHighlighted, "#review-sessions")
     def _session_highlighted(self, event: DataTable.RowHighlighted) -> None:
-        """The whole story of the highlighted session, which its row can only begin."""
-        if event.cursor_row >= len(self.sessions):
+        if event.cursor_row < len(self.sessions):
+            self.highlighted = self.sessions[event.cursor_row]
+            self._show_session_detail()
+
+    def on_resize(self) -> None:
+        self.call_after_refresh(self._show_session_detail)  # once the detail has its new width
+
+    def _show_session_detail(self) -> None:
+        """The whole story of the highlighted session, which its row can only begin: its path on
+        one line (its start cut off if need be), so that what follows is never pushed out of view."""
+        s = self.highlighted
+        if s is None:
             return
-        s = self.sessions[event.cursor_row]
-        detail = f"[b]{markup_safe(one_line(s.path))}[/b]\n"
+        box = self.query_one("#session-detail", Static)
+        path = one_line(s.path)
+        detail = f"[b]{markup_safe(fit_tail(path, box.content_size.width) if box.content_size.width else path)}[/b]\n"
         if s.problem:
             detail += f"damaged: {markup_safe(s.problem)}"
         else:
             detail += f"teacher {markup_safe(one_line(s.teacher))} · {s.rounds_done}/{s.rounds} rounds · enter: open"
-        self.query_one("#session-detail", Static).update(detail)
+        box.update(detail)
 
     @on(DataTable.RowSelected, "#review-sessions")
     def _session_chosen(self, event: DataTable.RowSelected) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+from rich.cells import cell_len, get_character_cell_size
 from textual.widgets import DataTable
 
 Rows = list[tuple[Sequence, str | None]]  # each row's cells and its key
@@ -22,6 +23,18 @@ def fit_widths(columns: Sequence[tuple[int, int]], room: int) -> list[int]:
             break
         widths[spare.index(most)] -= 1
     return widths
+
+
+def fit_tail(text: str, width: int) -> str:
+    """``text`` in at most ``width`` cells: when it is longer its start gives way to "…", since
+    the end of a path is what names it."""
+    if cell_len(text) <= width:
+        return text
+    room, cut = width - 1, len(text)
+    while cut > 0 and get_character_cell_size(text[cut - 1]) <= room:
+        room -= get_character_cell_size(text[cut - 1])
+        cut -= 1
+    return "…" + text[cut:] if width > 0 else ""
 
 
 class FittedTable(DataTable):
