@@ -16,8 +16,9 @@ $(VENV)/.installed: pyproject.toml
 run: $(VENV)/.installed
 	$(BIN)/aia
 
+# One worker per core, each test file on one worker (its module fixtures are set up once).
 test: $(VENV)/.installed
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 bench: $(VENV)/.installed
 	$(BIN)/aia bench step --json docs/results/step_cost.json
