@@ -20,6 +20,7 @@ from aia_tui.components.review import ReviewScreen
 from aia_tui.components.teach import TeachScreen
 
 sys.path.insert(0, str(Path(__file__).parent))
+from test_tui import screen_text, until  # noqa: E402
 from tui_fakes import FakeClient, fake_catalog, make_session  # noqa: E402
 
 TITLE = "\x1b]0;pwned\x07"  # sets the terminal's title; an unended one swallows what follows
@@ -108,19 +109,6 @@ def test_aia_export_escapes_hostile_text_in_every_format(tmp_path, capsys, fmt):
 
 
 # -- the terminal app ---------------------------------------------------------------------------
-
-
-def screen_text(app) -> str:
-    return "\n".join(strip.text for strip in app.screen._compositor.render_strips())
-
-
-async def until(pilot, condition, timeout: float = 10.0) -> None:
-    loop = asyncio.get_running_loop()
-    deadline = loop.time() + timeout
-    while not condition():
-        assert loop.time() < deadline, "timed out waiting for the app"
-        await pilot.pause(0.05)
-    await pilot.pause(0.1)
 
 
 CATALOG = fake_catalog(tasks={"pick_and_lift": (TASK, [TASK, CLICK])}, methods={"aia": RICH},

@@ -106,12 +106,13 @@ def make_app(root: Path, tmp_path: Path, session: Path | None = None, **kwargs) 
                   client_factory=FakeClient.factory(session), **kwargs)
 
 
-async def until(pilot, condition, timeout: float = 10.0, what=lambda: "") -> None:
+async def until(pilot, condition, timeout: float = 10.0, app=None) -> None:
     """Wait for ``condition`` (a fixed pause before an assertion is too short when the machine
-    is loaded); ``what()`` says what the app showed if it never came."""
+    is loaded); given ``app``, a timeout says what its screen showed."""
     deadline = time.monotonic() + timeout
     while not condition():
-        assert time.monotonic() < deadline, f"timed out waiting for the app{what()}"
+        assert time.monotonic() < deadline, "timed out waiting for the app" + (
+            f"; the screen:\n{screen_text(app)}" if app is not None else "")
         await pilot.pause(0.05)
     await pilot.pause(0.1)  # and let the screen paint what made it true
 
@@ -124,7 +125,7 @@ async def shows(pilot, app, *present: str, absent: tuple[str, ...] = (), footer:
         text = screen_text(app)
         return footer in text and all(p in text for p in present) and not any(a in text for a in absent)
 
-    await until(pilot, drawn, what=lambda: f"; the screen:\n{screen_text(app)}")
+    await until(pilot, drawn, app=app)
     return screen_text(app)
 
 
@@ -478,7 +479,7 @@ async def test_a_dead_engine_is_reported_and_the_session_resumes(root, tmp_path)
         assert FakeClient.instances[1].resumed and FakeClient.instances[1].session == session
         assert saved.exists() and (session / "journal.jsonl").read_bytes() == journal
         await until(pilot, lambda: re.search(r"R0\s+R1", screen_text(app)),  # the rounds already evaluated,
-                    what=lambda: f"; the screen:\n{screen_text(app)}")  # read from disk
+                    app=app)  # read from disk
 
 
 @sync
@@ -534,7 +535,7 @@ async def test_help_screen_and_command_palette_list_the_keys(root, tmp_path):
         await pilot.press("ctrl+p")
         await until(pilot, lambda: isinstance(app.screen, CommandPalette))
         await pilot.press(*"pause / resume")
-        await until(pilot, lambda: "key: p" in screen_text(app), what=lambda: f"; the screen:\n{screen_text(app)}")
+        await until(pilot, lambda: "key: p" in screen_text(app), app=app)
         await pilot.press("enter")
         await until(pilot, lambda: client.sent)
         assert client.sent == [{"type": "pause", "on": True}]

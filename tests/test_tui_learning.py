@@ -149,7 +149,7 @@ async def test_the_loss_chart_follows_training_epoch_by_epoch():
         chart.add_train_progress({"round": True, "epoch": "2", "loss": 9.0})  # malformed: ignored
         chart.add_train_progress({"round": 1, "epoch": 2, "loss": float("nan")})  # epoch 2 again: replaced
         await until(pilot, lambda: "pre: 2 epochs, 0.9000 → 0.4000 · r1: 2 epochs, 0.5000 → 0.5000" in screen_text(app),
-                    what=lambda: f"; the screen:\n{screen_text(app)}")
+                    app=app)
         assert chart.curves == (LossCurve(0, (0.9, 0.4)), LossCurve(1, (0.5, None)))
 
 
@@ -351,7 +351,7 @@ async def test_the_review_shows_why_a_kept_episode_is_refused_and_plays_nothing(
         refused = ("evals/round_01/episode_00000.npz: damaged: damaged or not an episode file (actions is an array "
                    "of objects, which only unpickling reads)")  # in full, however it wraps
         await until(pilot, lambda: "1      episode 0               damaged" in screen_text(app)
-                    and refused in words(screen_text(app)), what=lambda: f"; the screen:\n{screen_text(app)}")
+                    and refused in words(screen_text(app)), app=app)
         await pilot.press("enter")
         await until(pilot, lambda: any(n.title == "cannot play the episode" for n in app._notifications))
         refusal = next(n for n in app._notifications if n.title == "cannot play the episode")
