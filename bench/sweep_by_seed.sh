@@ -58,8 +58,9 @@ for PRESET in $PRESETS; do
       echo "$(date -u +%FT%TZ) $PRESET $T seed $S: exit $rc" >> "$LOG"
       [ $rc -eq 0 ] || exit $rc
       # This checkout's archiver, reporter and cost (the archive keeps the journals that
-      # `aia bench cost` reads); the results they read are the worktree's.
-      "$ARCHIVER" bench archive "$DIR" --out "$ARCHIVE" >> "$DIR/sweep.out" 2>&1 || exit 1
+      # `aia bench cost` reads); the results they read are the worktree's, and each newly
+      # archived one names the worktree's commit, which the reports print.
+      "$ARCHIVER" bench archive "$DIR" --out "$ARCHIVE" --commit "$SHA" >> "$DIR/sweep.out" 2>&1 || exit 1
       "$ARCHIVER" bench report "$ARCHIVE" --out "$RESULTS" > "$DIR/report.out" 2>&1 || { cat "$DIR/report.out" >> "$DIR/sweep.out"; exit 1; }
       REPORTS=$(sed -n 's/^wrote //p' "$DIR/report.out")
       "$ARCHIVER" bench cost "$ARCHIVE" --json "$RESULTS/sweep_cost.json" >> "$DIR/sweep.out" 2>&1 || exit 1

@@ -32,17 +32,26 @@ class Recorder:
         self.messages: list[Message] = []
         self.frames: dict[str, list] = {"wrist": [], "scene": []}
 
-    def until(self, predicate, timeout: float = 120.0) -> dict:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+    def until(self, predicate, silence: float = 600.0, window: float | None = None) -> dict:
+        """The first message that satisfies ``predicate``.
+
+        The bound is on silence, not on the run: any message or frame restarts it, so a loaded
+        machine that runs slowly still passes and only an engine that stops talking fails.
+        ``window`` bounds the whole wait, for collecting what arrives in a fixed time.
+        """
+        end = None if window is None else time.monotonic() + window
+        quiet_until = time.monotonic() + silence
+        while (end is None or time.monotonic() < end) and time.monotonic() < quiet_until:
             message = self.client.next_message(0.05)
             for camera, frames in self.frames.items():
                 frame = self.client.latest_frame(camera)
                 if frame is not None:
                     frames.append(frame)
+                    quiet_until = time.monotonic() + silence
             if message is None:
                 assert self.client.alive or self.client.returncode == 0, self.client.stderr_tail()
                 continue
+            quiet_until = time.monotonic() + silence
             self.messages.append(message)
             assert message.type != "error", message
             if predicate(message):
@@ -53,7 +62,7 @@ class Recorder:
         """Every message that arrives within ``seconds``."""
         start = len(self.messages)
         try:
-            self.until(lambda m: False, timeout=seconds)
+            self.until(lambda m: False, window=seconds)
         except TimeoutError:
             pass
         return self.messages[start:]

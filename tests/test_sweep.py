@@ -254,6 +254,49 @@ def test_an_archive_holds_the_results_without_sessions_and_a_rerun_from_it_skips
     assert "another directory" in capsys.readouterr().err
 
 
+def test_each_archived_result_names_the_commit_that_computed_it(tmp_path, capsys):
+    sweep, archive, out = tmp_path / "sweep", tmp_path / "archive", tmp_path / "out"
+    synthetic_sweep(sweep)
+
+    def archived(cell_id: str) -> dict:
+        return json.loads((archive / "cells" / cell_id / "result.json").read_text())
+
+    def report() -> tuple[str, dict]:
+        assert main(["bench", "report", str(archive), "--out", str(out)]) == 0
+        return (out / "demo.md").read_text(), json.loads((out / "demo.json").read_text())["commits"]
+
+    assert main(["bench", "archive", str(sweep), "--out", str(archive)]) == 0
+    assert "commit" not in archived("push_button/aia/s0")
+    assert "18 finished cells name no commit (archived without `--commit`)." in report()[0]
+    # Archived with the sweep's commit: every result names it and is otherwise unchanged.
+    assert main(["bench", "archive", str(sweep), "--out", str(archive), "--commit", "abc1234"]) == 0
+    source = json.loads((sweep / "cells" / "push_button" / "aia" / "s0" / "result.json").read_text())
+    assert archived("push_button/aia/s0") == {**source, "commit": "abc1234"}
+    # A later run at another commit keeps the commit of each result it did not compute again...
+    changed = sweep / "cells" / "close_microwave" / "ceil" / "s1" / "result.json"
+    changed.write_text(json.dumps({**json.loads(changed.read_text()), "final_round": 1}))
+    assert main(["bench", "archive", str(sweep), "--out", str(archive), "--commit", "def5678"]) == 0
+    assert archived("push_button/aia/s0")["commit"] == "abc1234"
+    assert archived("close_microwave/ceil/s1")["commit"] == "def5678"  # ...and names it for one it did
+    # A result that names its own commit keeps it.
+    own = sweep / "cells" / "push_button" / "bc" / "s2" / "result.json"
+    own.write_text(json.dumps({**json.loads(own.read_text()), "commit": "0123abcd"}))
+    assert main(["bench", "archive", str(sweep), "--out", str(archive), "--commit", "def5678"]) == 0
+    assert archived("push_button/bc/s2")["commit"] == "0123abcd"
+    text, commits = report()
+    assert list(commits.items()) == [("abc1234", 16), ("0123abcd", 1), ("def5678", 1)]  # most first
+    assert "Computed at commits `abc1234` (16 cells), `0123abcd` (1 cell), `def5678` (1 cell)." in text
+    # Bad input: a commit that is not one, a damaged result; the archive is left as it was.
+    before = {p: p.read_bytes() for p in archive.rglob("*") if p.is_file()}
+    with pytest.raises(SystemExit) as exit_:
+        main(["bench", "archive", str(sweep), "--out", str(archive), "--commit", "HEAD"])
+    assert exit_.value.code == 2 and "not a commit id: 'HEAD'" in capsys.readouterr().err
+    own.write_text("{not json")
+    assert main(["bench", "archive", str(sweep), "--out", str(archive), "--commit", "def5678"]) == 1
+    assert "result.json is damaged (not valid JSON); delete it to run the cell again" in capsys.readouterr().err
+    assert {p: p.read_bytes() for p in archive.rglob("*") if p.is_file()} == before
+
+
 def test_job_times_are_medians_of_their_kind_and_fill_the_free_worker():
     known = {("cell", "a", "x"): [10.0, 30.0, 20.0], ("cell", "*", "x"): [10.0, 30.0, 20.0, 60.0],
              ("cell", "*", "y"): [5.0, 7.0]}

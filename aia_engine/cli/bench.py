@@ -6,6 +6,7 @@ which reads what is on disk)."""
 from __future__ import annotations
 
 import argparse
+import re
 from collections.abc import Callable
 
 from aia_engine import limits
@@ -30,6 +31,15 @@ def _seeds(text: str) -> tuple[int, ...]:
     if len(seeds) > limits.MAX_SWEEP_SEEDS:
         raise argparse.ArgumentTypeError(f"at most {limits.MAX_SWEEP_SEEDS} seeds, got {len(seeds)}")
     return seeds
+
+
+def _commit(text: str) -> str:
+    """A git commit id, as `git rev-parse --short` prints it (4 to 40 hex digits)."""
+    if not re.fullmatch(r"[0-9a-f]{4,40}", text):
+        raise argparse.ArgumentTypeError(
+            f"not a commit id: {text!r}; give what `git rev-parse --short HEAD` prints in the sweep's worktree"
+        )
+    return text
 
 
 def _runs(parse_runs: Callable[[str], list[tuple[str, int]]]):
@@ -110,6 +120,8 @@ def _add_sweep_parsers(bench_sub: argparse._SubParsersAction) -> None:
     arc.add_argument("sweep_dir", metavar="SWEEPDIR", help="the sweep directory")
     arc.add_argument("--out", required=True,
                      help="where the manifests and each finished cell's result.json and log go")
+    arc.add_argument("--commit", type=_commit,
+                     help="the commit of the code the sweep ran: each newly archived result names it")
     arc.set_defaults(func=Command("aia_engine.cli.bench_results_commands:cmd_bench_archive"))
 
     cost = bench_sub.add_parser("cost", help="where a sweep's time went: each phase of every base and cell")

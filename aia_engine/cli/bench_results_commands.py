@@ -65,7 +65,7 @@ def cmd_bench_archive(args: argparse.Namespace) -> int:
     source, out = Path(args.sweep_dir), Path(args.out)
     if out.resolve() == source.resolve():
         raise CliError(f"{out}: the archive must be another directory than the sweep")
-    copied = SweepStore(source).archive(out)
+    copied = SweepStore(source).archive(out, commit=args.commit)
     results = sum(p.name == RESULT for p in copied)
     _say(f"archived {results} finished cell(s) of {source} into {out} (no sessions)")
     return 0

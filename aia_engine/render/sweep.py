@@ -39,6 +39,8 @@ def markdown(data: dict, stem: str, layout: dict) -> str:
             + f"); seeds {', '.join(map(str, seeds))}. Settings: {settings}."
         ),
         "",
+        ran_at(data.get("commits", {})),
+        "",
         (
             f'Each figure: {data["statistic"]}; one seed gives no interval. "paper" is the published '
             "figure (RLBench in CoppeliaSim, human teachers), shown where the paper has one for the "
@@ -60,6 +62,21 @@ def markdown(data: dict, stem: str, layout: dict) -> str:
     if c["missing"]:
         lines += ["## Cells not finished", "", ", ".join(escape(m) for m in c["missing"]), ""]
     return "\n".join(lines) + "\n"
+
+
+def ran_at(commits: dict[str, int]) -> str:
+    """The commit(s) the finished cells were computed at, with how many each."""
+    named = [(c, n) for c, n in commits.items() if c]
+    unnamed = commits.get("", 0)
+    parts = [f"`{c}` ({n} cell{'s' * (n != 1)})" for c, n in named]
+    text = f"Computed at commit {parts[0]}." if len(parts) == 1 else (
+        f"Computed at commits {', '.join(parts)}." if parts else "")
+    if unnamed:
+        text += (" " if text else "") + (
+            f"{unnamed} finished cell{'s' * (unnamed != 1)} name{'s' * (unnamed == 1)} no commit "
+            "(archived without `--commit`)."
+        )
+    return text or "No finished cell yet."
 
 
 def _success_table(data: dict) -> list[str]:

@@ -157,6 +157,7 @@ def aggregate(page: Page, paper: dict | None) -> dict:
             "missing": [c["id"] for c in cells if c["id"] not in page.results],
         },
         "settings": common_settings(cells),
+        "commits": commit_counts(page.results.values()),
         "seeds": sorted({c["seed"] for c in cells}),
         "tasks": tasks,
         "labels": order,
@@ -166,6 +167,16 @@ def aggregate(page: Page, paper: dict | None) -> dict:
         "rows": rows,
         "aia_vs_ceil": compare_labels(page, labels, "aia", "ceil"),
     }
+
+
+def commit_counts(results) -> dict[str, int]:
+    """Finished cells per commit of the code that computed them, most first (ties in the cells'
+    order); ``""`` counts those whose result names none (archived without ``--commit``)."""
+    counts: dict[str, int] = {}
+    for result in results:
+        commit = result.get("commit") or ""
+        counts[commit] = counts.get(commit, 0) + 1
+    return dict(sorted(counts.items(), key=lambda kv: -kv[1]))
 
 
 def common_settings(cells: list[dict]) -> dict:

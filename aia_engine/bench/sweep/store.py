@@ -18,8 +18,8 @@ Cells are keyed by id, not by sweep, so presets run into one directory share eve
 have in common (table2's cells are fig7's).
 
 An archive (``SweepStore.archive``) is the same layout less the sessions: the manifests, the
-runs, each cell's result.json and log.txt, and the journal of each finished cell and base as
-``journal.jsonl`` beside where its session was. It is small enough to commit, `aia bench report`
+runs, each cell's result.json (naming the commit that computed it) and log.txt, and the journal
+of each finished cell and base as ``journal.jsonl`` beside where its session was. It is small enough to commit, `aia bench report`
 and `aia bench cost` read it as they read the sweep, and a sweep re-run into a copy of it skips
 the cells it holds.
 """
@@ -124,11 +124,15 @@ class SweepStore:
         path = self.path / "runs.jsonl"
         return read_journal(path).events if path.exists() else []
 
-    def archive(self, to: Path) -> list[Path]:
+    def archive(self, to: Path, commit: str | None = None) -> list[Path]:
         """Copy what the reports, `aia bench cost` and a resumed sweep need, and no session, into
         ``to``: the manifests, runs.jsonl, each finished cell's result.json with its log.txt, and
         the journals of finished cells and bases beside them (``journal.jsonl``, next to where
-        the session was: a resumed sweep never takes it for a session)."""
+        the session was: a resumed sweep never takes it for a session).
+
+        Each archived result names the commit of the code that computed it (``commit``): the one
+        it already names, else the one the archive's copy names (a cell archived before keeps its
+        commit), else ``commit``, the commit of the code this sweep ran (see ``stamped``)."""
         as_is = [self.path / "runs.jsonl", *sorted((self.path / "sweeps").glob("*.json"))]
         journals = []  # each session's journal, kept in the folder that held the session
         for result in sorted((self.path / "cells").glob(f"**/{RESULT}")):
@@ -143,7 +147,8 @@ class SweepStore:
             if source.is_file():
                 target = Path(to) / place.relative_to(self.path)
                 target.parent.mkdir(parents=True, exist_ok=True)
-                write_bytes_atomic(target, source.read_bytes())
+                data = stamped(source, target, commit) if source.name == RESULT else source.read_bytes()
+                write_bytes_atomic(target, data)
                 copied.append(target)
         return copied
 
@@ -153,6 +158,29 @@ class SweepStore:
         directory.mkdir(parents=True, exist_ok=True)
         with open(directory / "log.txt", "a") as f:
             f.write(f"{time.strftime('%H:%M:%S')} {text}\n")
+
+
+def stamped(source: Path, archived: Path, commit: str | None) -> bytes:
+    """The result at ``source`` naming the commit that computed it: its own; else that of the
+    copy already at ``archived`` when that copy is the same result (a cell computed again is
+    not); else ``commit``. Unchanged when none of them names one."""
+    result = source.read_bytes()
+    try:
+        data = json.loads(result)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise StoreError(f"{source} is damaged (not valid JSON); delete it to run the cell again") from None
+    if data.get("commit"):
+        return result
+    try:
+        earlier = json.loads(archived.read_text())
+    except (FileNotFoundError, json.JSONDecodeError, UnicodeDecodeError):
+        earlier = {}
+    earlier_commit = earlier.pop("commit", None)
+    if earlier_commit and earlier == data:
+        commit = earlier_commit
+    if not commit:
+        return result
+    return (json.dumps({**data, "commit": commit}, indent=2) + "\n").encode()
 
 
 def merged_cells(earlier: list[dict], now: list[dict]) -> list[dict]:
