@@ -118,8 +118,9 @@ def test_keyboard_take_over_move_release_labels_the_saved_episode(tmp_path):
         assert first.gripper in (-1.0, 1.0)  # the commanded grip, for a take-over to keep
         client.pause(True)
         rec.status(paused=True)
-        rec.collect(0.2)  # the step in flight
-        assert not [m for m in rec.collect(0.4) if m.type == "step"]
+        # Paused, the engine finishes at most the step in flight (however long a loaded machine
+        # takes over it) and then takes none.
+        assert len([m for m in rec.collect(1.0) if m.type == "step"]) <= 1
         client.speed(0.5)
         rec.status(speed=0.5, paused=True)
         client.speed(7)
