@@ -297,6 +297,16 @@ def test_each_archived_result_names_the_commit_that_computed_it(tmp_path, capsys
     assert {p: p.read_bytes() for p in archive.rglob("*") if p.is_file()} == before
 
 
+def test_the_commit_line_counts_cells_in_words():
+    from aia_engine.render.sweep import ran_at
+
+    none = "(archived without `--commit`)."
+    assert ran_at({"abc1234": 1}) == "Computed at commit `abc1234` (1 cell)."
+    assert ran_at({"": 1}) == f"1 finished cell names no commit {none}"
+    assert ran_at({"a1b2": 2, "": 3}) == f"Computed at commit `a1b2` (2 cells). 3 finished cells name no commit {none}"
+    assert ran_at({}) == "No finished cell yet."
+
+
 def test_job_times_are_medians_of_their_kind_and_fill_the_free_worker():
     known = {("cell", "a", "x"): [10.0, 30.0, 20.0], ("cell", "*", "x"): [10.0, 30.0, 20.0, 60.0],
              ("cell", "*", "y"): [5.0, 7.0]}

@@ -217,7 +217,10 @@ def _stage_tables(data: dict) -> list[str]:
         "",
         (
             "After each method's last round; an episode counts for a stage only if it reached every "
-            "stage before it, in order."
+            "stage before it, in order. So the last stage can sit below the task's success: an "
+            "episode that succeeds without passing a stage's check (say, grasping without first "
+            "hovering aligned above the object) is a success but counts for no stage after the one "
+            "it missed."
         ),
         "",
     ]
