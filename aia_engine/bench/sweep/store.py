@@ -19,9 +19,9 @@ have in common (table2's cells are fig7's).
 
 An archive (``SweepStore.archive``) is the same layout less the sessions: the manifests, the
 runs, each cell's result.json (naming the commit that computed it) and log.txt, and the journal
-of each finished cell and base as ``journal.jsonl`` beside where its session was. It is small enough to commit, `aia bench report`
-and `aia bench cost` read it as they read the sweep, and a sweep re-run into a copy of it skips
-the cells it holds.
+of each finished cell and base as ``journal.jsonl`` beside where its session was. It is small
+enough to commit, `aia bench report` and `aia bench cost` read it as they read the sweep, and a
+sweep re-run into a copy of it skips the cells it holds.
 """
 
 from __future__ import annotations
