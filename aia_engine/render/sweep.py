@@ -66,17 +66,17 @@ def markdown(data: dict, stem: str, layout: dict) -> str:
 
 def ran_at(commits: dict[str, int]) -> str:
     """The commit(s) the finished cells were computed at, with how many each."""
-    named = [(c, n) for c, n in commits.items() if c]
+    named = [f"`{c}` ({n} cell{'s' * (n != 1)})" for c, n in commits.items() if c]
     unnamed = commits.get("", 0)
-    parts = [f"`{c}` ({n} cell{'s' * (n != 1)})" for c, n in named]
-    text = f"Computed at commit {parts[0]}." if len(parts) == 1 else (
-        f"Computed at commits {', '.join(parts)}." if parts else "")
+    sentences = []
+    if named:
+        sentences.append(f"Computed at commit{'s' * (len(named) > 1)} {', '.join(named)}.")
     if unnamed:
-        text += (" " if text else "") + (
+        sentences.append(
             f"{unnamed} finished cell{'s' * (unnamed != 1)} name{'s' * (unnamed == 1)} no commit "
             "(archived without `--commit`)."
         )
-    return text or "No finished cell yet."
+    return " ".join(sentences) or "No finished cell yet."
 
 
 def _success_table(data: dict) -> list[str]:

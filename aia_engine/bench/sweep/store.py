@@ -73,15 +73,7 @@ class SweepStore:
 
     def result(self, cell_id: str) -> dict | None:
         """The finished cell's result, or None when it has not finished."""
-        path = self.result_path(cell_id)
-        try:
-            return json.loads(path.read_text())
-        except FileNotFoundError:
-            return None
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise StoreError(
-                f"{path} is damaged (not valid JSON); delete it to run the cell again"
-            ) from None
+        return read_result(self.result_path(cell_id))
 
     def write_result(self, cell: Cell, result: dict) -> None:
         path = self.result_path(cell.id)
@@ -92,7 +84,7 @@ class SweepStore:
         """Finished results by what they computed (see ``Cell.work_key``), the first of each."""
         out: dict[str, dict] = {}
         for path in sorted((self.path / "cells").glob(f"**/{RESULT}")):
-            result = json.loads(path.read_text())
+            result = read_result(path)
             if not result.get("same_configuration_as"):
                 out.setdefault(result["work"], result)
         return out
@@ -160,17 +152,24 @@ class SweepStore:
             f.write(f"{time.strftime('%H:%M:%S')} {text}\n")
 
 
+def read_result(path: Path) -> dict | None:
+    """The result.json at ``path``, or None when there is none; a damaged one is refused with
+    the fix rather than taken for an unfinished cell."""
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        return None
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise StoreError(f"{path} is damaged (not valid JSON); delete it to run the cell again") from None
+
+
 def stamped(source: Path, archived: Path, commit: str | None) -> bytes:
     """The result at ``source`` naming the commit that computed it: its own; else that of the
     copy already at ``archived`` when that copy is the same result (a cell computed again is
     not); else ``commit``. Unchanged when none of them names one."""
-    result = source.read_bytes()
-    try:
-        data = json.loads(result)
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        raise StoreError(f"{source} is damaged (not valid JSON); delete it to run the cell again") from None
+    data = read_result(source)
     if data.get("commit"):
-        return result
+        return source.read_bytes()
     try:
         earlier = json.loads(archived.read_text())
     except (FileNotFoundError, json.JSONDecodeError, UnicodeDecodeError):
@@ -179,7 +178,7 @@ def stamped(source: Path, archived: Path, commit: str | None) -> bytes:
     if earlier_commit and earlier == data:
         commit = earlier_commit
     if not commit:
-        return result
+        return source.read_bytes()
     return (json.dumps({**data, "commit": commit}, indent=2) + "\n").encode()
 
 
