@@ -156,9 +156,14 @@ def read_result(path: Path) -> dict | None:
     """The result.json at ``path``, or None when there is none; a damaged one is refused with
     the fix rather than taken for an unfinished cell."""
     try:
-        return json.loads(path.read_text())
+        return parsed_result(path.read_bytes(), path)
     except FileNotFoundError:
         return None
+
+
+def parsed_result(data: bytes, path: Path) -> dict:
+    try:
+        return json.loads(data)
     except (json.JSONDecodeError, UnicodeDecodeError):
         raise StoreError(f"{path} is damaged (not valid JSON); delete it to run the cell again") from None
 
@@ -167,9 +172,10 @@ def stamped(source: Path, archived: Path, commit: str | None) -> bytes:
     """The result at ``source`` naming the commit that computed it: its own; else that of the
     copy already at ``archived`` when that copy is the same result (a cell computed again is
     not); else ``commit``. Unchanged when none of them names one."""
-    data = read_result(source)
+    result = source.read_bytes()
+    data = parsed_result(result, source)
     if data.get("commit"):
-        return source.read_bytes()
+        return result
     try:
         earlier = json.loads(archived.read_text())
     except (FileNotFoundError, json.JSONDecodeError, UnicodeDecodeError):
@@ -178,7 +184,7 @@ def stamped(source: Path, archived: Path, commit: str | None) -> bytes:
     if earlier_commit and earlier == data:
         commit = earlier_commit
     if not commit:
-        return source.read_bytes()
+        return result
     return (json.dumps({**data, "commit": commit}, indent=2) + "\n").encode()
 
 
