@@ -529,6 +529,26 @@ def test_a_sweep_run_a_few_tasks_at_a_time_keeps_the_cells_of_earlier_runs():
     assert merged_cells([], [cell("a", 0)]) == [cell("a", 0)]
 
 
+def test_demonstrations_cost_what_recording_them_took_not_a_stop_before_it(tmp_path):
+    from aia_engine.bench.sweep.cost import session_phases
+
+    def journal(name, events):
+        path = tmp_path / name
+        path.write_text("".join(json.dumps(e) + "\n" for e in events))
+        return path
+
+    # Created, then a stop of 25,000 s before recording; one more stop after the second demonstration.
+    saved = [{"event": "created", "time": 0.0}] + [
+        {"event": "demo_saved", "index": i, "time": t} for i, t in enumerate([25000.0, 25002.0, 25005.0, 30000.0, 30002.0])]
+    assert session_phases(journal("old.jsonl", saved))["demos"] == 5 * 2.5  # median of 2, 3, 4995, 2
+    # A journal whose demonstrations record their own seconds is read as it says.
+    own = [dict(e, seconds=1.5) if e["event"] == "demo_saved" else e for e in saved]
+    assert session_phases(journal("new.jsonl", own))["demos"] == 5 * 1.5
+    # One demonstration and nothing to compare it with: its time from the event before it.
+    assert session_phases(journal("one.jsonl", saved[:2] + [{"event": "finished", "time": 25010.0}]))["demos"] == 25000.0
+    assert session_phases(journal("none.jsonl", saved[:1]))["demos"] == 0.0
+
+
 def test_costs_count_each_phase_once_where_it_ran(tiny_local, tmp_path, capsys):
     from aia_engine.bench.sweep.cost import PHASES, sweep_costs
 
@@ -543,8 +563,12 @@ def test_costs_count_each_phase_once_where_it_ran(tiny_local, tmp_path, capsys):
     # aia-trunc-10's result is a copy of AIA's: no session, no cost of its own.
     assert sorted(c["method"] for c in costs["cells"].values()) == ["aia", "bc", "ceil"]
     for base in costs["bases"].values():
-        assert base["demos"] > 0 and base["pretraining"] > 0 and base["evaluation"] > 0
+        assert base["pretraining"] > 0 and base["evaluation"] > 0
         assert base["teaching"] == base["retraining"] == 0
+    # The first base records the demonstrations; the second copies them from the work cache,
+    # which costs a fraction of recording them.
+    copied, recorded = sorted(base["demos"] for base in costs["bases"].values())
+    assert recorded > 0 and copied < recorded / 2
     for cell in costs["cells"].values():
         # Round 0 is the base's: a cell never pays for it again.
         assert cell["demos"] == cell["pretraining"] == 0

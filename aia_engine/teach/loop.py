@@ -172,6 +172,7 @@ def _demonstrations(session: Session, env: TaskEnv, state, progress: Progress) -
         path = session.demo_path(i)
         determinants = work_cache.demonstration_determinants(spec.task, spec.seed, i, spec.initial_demos)
         key = work_cache.digest(determinants)
+        started = time.monotonic()
         cached = _cached_demo(cache, key, path, progress)
         if cached is not None:
             seed, length = cached
@@ -188,7 +189,7 @@ def _demonstrations(session: Session, env: TaskEnv, state, progress: Progress) -
             cache.put(key, path.read_bytes(), "npz", {"seed": seed, "length": length}, determinants)
         session.journal.append(
             "demo_saved", index=i, file=str(path.relative_to(session.path)), seed=seed, length=length,
-            from_cache=cached is not None, cache_key=key,
+            from_cache=cached is not None, cache_key=key, seconds=round(time.monotonic() - started, 2),
         )
         done += 1
         progress.message(f"demonstration {i + 1}/{spec.initial_demos} {how}")

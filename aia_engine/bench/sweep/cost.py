@@ -5,7 +5,9 @@ session (``shared/``) holds round 0: recording the demonstrations, pre-training,
 first evaluation. A cell's session holds its rounds: teaching episodes, retraining, evaluation
 (its round 0 is its base's, repeated in its journal, and not counted again). Durations are the
 journal's own: a phase's ``seconds`` where the event records one, otherwise the time between the
-events that open and close it. Work taken from the cache counts what it took here (a copy),
+events that open and close it. Journals written before demonstrations recorded their own seconds
+count each one as the median time between consecutive demonstrations: a stop between a session's
+creation and its recording (or in the middle of it) would otherwise count as recording. Work taken from the cache counts what it took here (a copy),
 and the time it once took is shown beside it.
 """
 
@@ -30,11 +32,15 @@ def session_phases(journal: Path) -> dict[str, float]:
     out = dict.fromkeys(PHASES, 0.0)
     cached = 0.0
     last = events[0]["time"] if events else 0.0
+    demo_gaps: list[float] = []  # of demonstrations that did not record their own seconds
     for e in events:
         kind, round_ = e["event"], e.get("round", 0)
         own = not (shared and round_ == 0)
         if kind == "demo_saved" and own:
-            out["demos"] += e["time"] - last
+            if "seconds" in e:
+                out["demos"] += e["seconds"]
+            else:
+                demo_gaps.append(e["time"] - last)
         elif kind == "episode_saved":
             out["teaching"] += e["time"] - last
         elif kind == "trained" and own:
@@ -45,6 +51,7 @@ def session_phases(journal: Path) -> dict[str, float]:
             out["evaluation"] += e.get("seconds", 0.0)
         if kind in ("demo_saved", "episode_saved", "trained", "evaluated", "created", SHARED_EVENT):
             last = e["time"]
+    out["demos"] += _demo_seconds(demo_gaps)
     return {**{k: round(v, 1) for k, v in out.items()}, "cached_once_took": round(cached, 1)}
 
 
@@ -76,6 +83,14 @@ def sweep_costs(directory: Path) -> dict:
         "median_cell": {m: _medians(v) for m, v in sorted(by_method.items())},
         "total_seconds": round(sum(_total(b) for b in bases.values()) + sum(_total(c) for c in cells.values()), 1),
     }
+
+
+def _demo_seconds(gaps: list[float]) -> float:
+    """Recording time of demonstrations known only by when each was saved: as many as there are,
+    each the median time between consecutive ones (the first gap, from the event before them,
+    is left out unless it is the only one)."""
+    between = gaps[1:] or gaps
+    return len(gaps) * statistics.median(between) if gaps else 0.0
 
 
 def _journal(directory: Path) -> Path | None:
