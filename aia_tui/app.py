@@ -26,6 +26,7 @@ from aia_tui.catalog import load_catalog
 from aia_tui.colour import resolve as resolve_colours
 from aia_tui.components.camera import FrameCanvas
 from aia_tui.components.dialogs import EngineDiedScreen, QuitScreen, TooSmallScreen
+from aia_tui.components.fills_terminal import BlankScreen
 from aia_tui.components.help import HelpScreen, KeysProvider, key_actions
 from aia_tui.components.review import ReviewScreen
 from aia_tui.components.start import StartScreen
@@ -129,6 +130,9 @@ class AiaApp(App[int]):
             "control-idle": "#808080", "control-bad": t.error or "#ba3c5b",
             "control-demo": t.secondary or t.accent or "#8a63d2", "control-none": t.panel or "#303030",
         }
+
+    def get_default_screen(self) -> BlankScreen:
+        return BlankScreen(id="_default")  # Textual's own, but dropping stale resizes as ours do
 
     def on_mount(self) -> None:
         for problem in self.theme_problems:

@@ -5,7 +5,9 @@ to rearrange the screen. Pilot tests with the fakes of tests/tui_fakes.py, plus 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import os
+import pkgutil
 import signal
 import subprocess
 import sys
@@ -16,6 +18,8 @@ from rich.segment import Segment
 from rich.style import Style
 from textual import events
 from textual._xterm_parser import XTermParser
+from textual.geometry import Size
+from textual.screen import Screen
 from textual.strip import Strip
 from textual.widgets import TabbedContent
 
@@ -25,6 +29,7 @@ from aia_tui.components.camera import CameraView, FrameCanvas, place_strips
 from aia_tui.components.dialogs import EngineDiedScreen, QuitScreen, TooSmallScreen
 from aia_tui.components.export import ExportScreen
 from aia_tui.components.fields import CountField, count_in_range
+from aia_tui.components.fills_terminal import FillsTerminal
 from aia_tui.components.review import PlaybackPane, ReviewScreen
 from aia_tui.components.start import StartScreen
 from aia_tui.components.tables import fit_tail, fit_widths
@@ -230,6 +235,43 @@ async def test_the_too_small_message_follows_every_resize_and_fits(root, tmp_pat
             else:
                 assert f"{width}×{height} is too small; AIA Studio needs 80×24. ctrl+q quits." in text
             assert_laid_out(app.screen)
+
+
+@sync
+async def test_a_resize_the_terminal_has_outgrown_leaves_every_screen_as_it_is(root, tmp_path):
+    # A screen holding Resizes of two sizes once laid itself out at each in turn forever (the app
+    # froze at its old picture). Every screen, Textual's default one at the bottom included, is
+    # the terminal's size, so a Resize of another size is stale and changes nothing.
+    app = make_app(root, tmp_path)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: isinstance(app.screen, StartScreen))
+        app.push_screen(QuitScreen("stay or go"))
+        await until(pilot, lambda: isinstance(app.screen, QuitScreen))
+        screens = list(app.screen_stack)
+        assert len(screens) == 3 and all(isinstance(s, FillsTerminal) for s in screens)
+        # One stale size each: two would, without the guard, keep the app busy for good.
+        handled: list[Screen] = []
+        for screen in screens:
+            screen.post_message(events.Resize(Size(60, 18), Size(60, 18)))
+            screen.call_later(handled.append, screen)  # runs once the Resize before it is handled
+        await until(pilot, lambda: len(handled) == len(screens))
+        assert [s.outer_size for s in screens] == [Size(100, 30)] * 3
+        await pilot.resize_terminal(120, 40)  # and a Resize of the terminal's own size is followed
+        await until(pilot, lambda: app.screen.outer_size == Size(120, 40))
+        assert_laid_out(app.screen)
+
+
+def test_every_screen_of_the_app_drops_stale_resizes():
+    import inspect
+
+    import aia_tui.components as components
+
+    modules = [importlib.import_module(f"aia_tui.components.{m.name}") for m in pkgutil.iter_modules(components.__path__)]
+    screens = {c for m in modules for _, c in inspect.getmembers(m, inspect.isclass)
+               if issubclass(c, Screen) and c.__module__.startswith("aia_tui")}
+    assert {c.__name__ for c in screens} >= {"StartScreen", "TeachScreen", "ReviewScreen", "TooSmallScreen"}
+    assert [c.__name__ for c in screens if not issubclass(c, FillsTerminal)] == []
+    assert isinstance(AiaApp().get_default_screen(), FillsTerminal)
 
 
 # -- item 3: pasting into a number field -------------------------------------------------------

@@ -9,12 +9,13 @@ from textual.geometry import Size
 from textual.screen import ModalScreen
 from textual.widgets import Button, Static
 
+from aia_tui.components.fills_terminal import FillsTerminal
 from aia_tui.safe_text import markup_safe, one_line
 
 TIGHT_WIDTH, TIGHT_HEIGHT = 40, 10  # below this the too-small message drops its frame for room
 
 
-class QuitScreen(ModalScreen[bool]):
+class QuitScreen(FillsTerminal, ModalScreen[bool]):
     """Quit only on a second, deliberate key: y (or enter on "Quit")."""
 
     BINDINGS = [Binding("y", "answer(True)", "Quit"), Binding("n,escape", "answer(False)", "Stay")]
@@ -41,7 +42,7 @@ class QuitScreen(ModalScreen[bool]):
         self.dismiss(answer)
 
 
-class EngineDiedScreen(ModalScreen[str]):
+class EngineDiedScreen(FillsTerminal, ModalScreen[str]):
     """The engine process ended unexpectedly: what it said last, and what to do next.
 
     Dismisses with "resume", "start" or "quit".
@@ -81,7 +82,7 @@ class EngineDiedScreen(ModalScreen[str]):
             self.dismiss(choice)
 
 
-class TooSmallScreen(ModalScreen[None]):
+class TooSmallScreen(FillsTerminal, ModalScreen[None]):
     """Covers everything while the terminal is below the size the layout needs.
 
     The app tells it each new size (``show``); its message wraps to whatever room there is.

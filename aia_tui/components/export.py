@@ -13,13 +13,14 @@ from textual.widgets import Button, Input, Label, Select, Static
 
 from aia_engine.errors import AiaError
 from aia_tui.components.fields import OrderedInput
+from aia_tui.components.fills_terminal import FillsTerminal
 from aia_tui.messages import ExportFailed, ExportFinished
 from aia_tui.safe_text import markup_safe, one_line
 
 FORMATS = (("Markdown", "md"), ("HTML with charts", "html"), ("JSON", "json"), ("CSV, one row per round", "csv"))
 
 
-class ExportScreen(ModalScreen[None]):
+class ExportScreen(FillsTerminal, ModalScreen[None]):
     BINDINGS = [Binding("escape", "dismiss", "Close"), Binding("ctrl+e", "export", "Export")]
 
     def __init__(self, session: Path) -> None:

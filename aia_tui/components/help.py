@@ -15,6 +15,8 @@ from textual.dom import DOMNode
 from textual.screen import ModalScreen, Screen
 from textual.widgets import Static
 
+from aia_tui.components.fills_terminal import FillsTerminal
+
 
 @dataclass(frozen=True)
 class KeyAction:
@@ -54,7 +56,7 @@ def key_actions(screen: Screen, every: bool = False) -> list[KeyAction]:
             for keys, binding, node in grouped.values()]
 
 
-class HelpScreen(ModalScreen[None]):
+class HelpScreen(FillsTerminal, ModalScreen[None]):
     """The keys of the screen it was opened from, with what each does."""
 
     BINDINGS = [Binding("escape,f1,question_mark,q", "dismiss", "Close help")]

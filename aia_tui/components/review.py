@@ -22,6 +22,7 @@ from aia_engine.data.episode import EpisodeFileError
 from aia_tui.components.camera import CameraView, FrameCanvas
 from aia_tui.components.charts import rounds_table, stages_table
 from aia_tui.components.export import ExportScreen
+from aia_tui.components.fills_terminal import FillsTerminal
 from aia_tui.components.learning import LossChart, StageChart, SuccessChart
 from aia_tui.components.scoreboard import percent
 from aia_tui.components.start import session_status
@@ -181,7 +182,7 @@ class PlaybackPane(Vertical, can_focus=True):
             self.action_step(1)
 
 
-class ReviewScreen(Screen):
+class ReviewScreen(FillsTerminal, Screen):
     DEFAULT_CSS = """
     #charts-top { height: 1fr; min-height: 17; }
     #charts-top > * { width: 1fr; height: 100%; }

@@ -17,6 +17,7 @@ from aia_engine.protocol import SettingInfo
 from aia_tui.catalog import CatalogError
 from aia_tui.colour import hint as colour_hint
 from aia_tui.components.fields import CountField
+from aia_tui.components.fills_terminal import FillsTerminal
 from aia_tui.components.tables import FittedTable
 from aia_tui.messages import CatalogFailed, CatalogLoaded, SessionsListed
 from aia_tui.safe_text import markup_safe, one_line, plain
@@ -43,7 +44,7 @@ def session_status(summary: SessionSummary) -> Text:
     return Text(f"unfinished {summary.rounds_done}/{summary.rounds}")
 
 
-class StartScreen(Screen):
+class StartScreen(FillsTerminal, Screen):
     """Everything starts here; the app opens it unless told to start or review directly."""
 
     BINDINGS = [

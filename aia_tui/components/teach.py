@@ -40,6 +40,7 @@ from aia_engine.protocol import (
 from aia_tui.components.camera import CameraView, FrameCanvas
 from aia_tui.components.control import ControlBanner
 from aia_tui.components.counters import CountersPanel
+from aia_tui.components.fills_terminal import FillsTerminal
 from aia_tui.components.learning import LossChart
 from aia_tui.components.progress import RoundProgress
 from aia_tui.components.scoreboard import StageScoreboard, percent
@@ -65,7 +66,7 @@ MOTIONS = {
 }
 
 
-class TeachScreen(Screen):
+class TeachScreen(FillsTerminal, Screen):
     BINDINGS = [
         Binding("space", "take_over", "Take over", tooltip="Take over from the agent"),
         Binding("space", "hand_back", "Hand back", tooltip="Hand control back to the agent"),
