@@ -539,13 +539,15 @@ def test_demonstrations_cost_what_recording_them_took_not_a_stop_before_it(tmp_p
 
     # Created, then a stop of 25,000 s before recording; one more stop after the second demonstration.
     saved = [{"event": "created", "time": 0.0}] + [
-        {"event": "demo_saved", "index": i, "time": t} for i, t in enumerate([25000.0, 25002.0, 25005.0, 30000.0, 30002.0])]
+        {"event": "demo_saved", "index": i, "time": t}
+        for i, t in enumerate([25000.0, 25002.0, 25005.0, 30000.0, 30002.0])]
     assert session_phases(journal("old.jsonl", saved))["demos"] == 5 * 2.5  # median of 2, 3, 4995, 2
     # A journal whose demonstrations record their own seconds is read as it says.
     own = [dict(e, seconds=1.5) if e["event"] == "demo_saved" else e for e in saved]
     assert session_phases(journal("new.jsonl", own))["demos"] == 5 * 1.5
     # One demonstration and nothing to compare it with: its time from the event before it.
-    assert session_phases(journal("one.jsonl", saved[:2] + [{"event": "finished", "time": 25010.0}]))["demos"] == 25000.0
+    one = saved[:2] + [{"event": "finished", "time": 25010.0}]
+    assert session_phases(journal("one.jsonl", one))["demos"] == 25000.0
     assert session_phases(journal("none.jsonl", saved[:1]))["demos"] == 0.0
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import inspect
 import os
 import pkgutil
 import signal
@@ -24,6 +25,7 @@ from textual.strip import Strip
 from textual.widgets import TabbedContent
 
 from aia_engine.limits import MAX_EPISODES_PER_ROUND, MAX_ROUNDS
+import aia_tui.components as components
 from aia_tui.app import AiaApp, run_app
 from aia_tui.components.camera import CameraView, FrameCanvas, place_strips
 from aia_tui.components.dialogs import EngineDiedScreen, QuitScreen, TooSmallScreen
@@ -262,11 +264,8 @@ async def test_a_resize_the_terminal_has_outgrown_leaves_every_screen_as_it_is(r
 
 
 def test_every_screen_of_the_app_drops_stale_resizes():
-    import inspect
-
-    import aia_tui.components as components
-
-    modules = [importlib.import_module(f"aia_tui.components.{m.name}") for m in pkgutil.iter_modules(components.__path__)]
+    modules = [importlib.import_module(f"aia_tui.components.{m.name}")
+               for m in pkgutil.iter_modules(components.__path__)]
     screens = {c for m in modules for _, c in inspect.getmembers(m, inspect.isclass)
                if issubclass(c, Screen) and c.__module__.startswith("aia_tui")}
     assert {c.__name__ for c in screens} >= {"StartScreen", "TeachScreen", "ReviewScreen", "TooSmallScreen"}

@@ -7,8 +7,9 @@ first evaluation. A cell's session holds its rounds: teaching episodes, retraini
 journal's own: a phase's ``seconds`` where the event records one, otherwise the time between the
 events that open and close it. Journals written before demonstrations recorded their own seconds
 count each one as the median time between consecutive demonstrations: a stop between a session's
-creation and its recording (or in the middle of it) would otherwise count as recording. Work taken from the cache counts what it took here (a copy),
-and the time it once took is shown beside it.
+creation and its recording (or in the middle of it) would otherwise count as recording. Work
+taken from the cache counts what it took here (a copy), and the time it once took is shown
+beside it.
 """
 
 from __future__ import annotations
