@@ -12,6 +12,11 @@
 # the sessions; AIA_CACHE_DIR defaults to SWEEP_DIR/cache; WORKERS defaults to 2. The archive is
 # docs/results/archive of this checkout (or of CHECKOUT); the reports and sweep_cost.json go
 # beside it, in docs/results.
+#
+# Where the disk does not outlive a working session, bench/stop_sweep.sh stops the run and
+# commits its unfinished cells and bases as docs/results/unfinished.tar.gz (`aia bench pack`);
+# a run into a SWEEP_DIR with no sessions unpacks it first, and the next results commit removes
+# it (the pair it carried is then done).
 set -u
 if [ $# -lt 3 ]; then
   echo "usage: $0 WORKTREE PRESETS SEEDS [TASKS]  (e.g. $0 ../sweep-902c82c \"table2 table1\" \"0 1 2\")" >&2
@@ -45,8 +50,13 @@ RESULTS=$MAIN/docs/results
 ARCHIVE=$RESULTS/archive
 LOG=$DIR/by_seed.log
 export AIA_CACHE_DIR=${AIA_CACHE_DIR:-$DIR/cache}
+PACK=$RESULTS/unfinished.tar.gz
 mkdir -p "$DIR" "$ARCHIVE"
+echo $$ > "$DIR/runner.pid"  # for bench/stop_sweep.sh
 cp -r "$ARCHIVE"/. "$DIR"/  # what earlier runs finished is skipped
+if [ -f "$PACK" ] && [ -z "$(find "$DIR/cells" "$DIR/shared" -name session -type d 2>/dev/null | head -1)" ]; then
+  "$ARCHIVER" bench unpack "$PACK" --dir "$DIR" --commit "$SHA" >> "$LOG" 2>&1 || { tail -1 "$LOG" >&2; exit 1; }
+fi
 for PRESET in $PRESETS; do
   TASKS=${4:-$(preset_tasks "$PRESET")} || exit 2
   for S in $SEEDS; do
@@ -65,6 +75,10 @@ for PRESET in $PRESETS; do
       REPORTS=$(sed -n 's/^wrote //p' "$DIR/report.out")
       "$ARCHIVER" bench cost "$ARCHIVE" --json "$RESULTS/sweep_cost.json" >> "$DIR/sweep.out" 2>&1 || exit 1
       PATHS="$ARCHIVE $RESULTS/sweep_cost.json $REPORTS"
+      if (cd "$MAIN" && git ls-files --error-unmatch "$PACK" > /dev/null 2>&1); then
+        rm -f "$PACK"  # `git add` below stages its removal
+        PATHS="$PATHS $PACK"
+      fi
       for try in 1 2 3 4 5 6; do  # another commit in this checkout may hold the index for a moment
         (cd "$MAIN" && git add -- $PATHS) >> "$LOG" 2>&1 || { sleep 10; continue; }
         (cd "$MAIN" && git diff --cached --quiet -- $PATHS) && break  # nothing new

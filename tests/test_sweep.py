@@ -4,22 +4,26 @@ finished cells, and the report's figures are exact and render."""
 
 import json
 import os
+import io
+import shutil
 import signal
 import subprocess
 import sys
+import tarfile
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
 
+from aia_engine.bench.sweep.carry import unfinished_dirs
 from aia_engine.bench.sweep.config import Overrides, load_sweep, parse_runs, parse_sweep, preset_names
 from aia_engine.bench.sweep.estimate import job_seconds, known_seconds, wall_seconds
 from aia_engine.bench.sweep.executors import LocalExecutor
 from aia_engine.bench.sweep.report import aggregate, cell_labels, collect_pages, write_report
 from aia_engine.render.markdown import escape as md
 from aia_engine.bench.sweep.run import run_sweep
-from aia_engine.bench.sweep.store import SweepStore, merged_cells
+from aia_engine.bench.sweep.store import SweepStore, merged_cells, runs_that_did_work
 from aia_engine.cli import main
 from aia_engine.data.journal import read_journal
 from aia_engine.data.session import Session, SessionError
@@ -252,6 +256,87 @@ def test_an_archive_holds_the_results_without_sessions_and_a_rerun_from_it_skips
     assert "not a sweep directory" in capsys.readouterr().err
     assert main(["bench", "archive", str(directory), "--out", str(directory)]) == 1
     assert "another directory" in capsys.readouterr().err
+
+
+def test_a_run_that_found_every_cell_done_leaves_the_archive_as_it_was(tiny_local, tmp_path, capsys):
+    toml, finished, _ = tiny_local
+    directory, archive = tmp_path / "sw", tmp_path / "archive"
+    shutil.copytree(finished, directory, symlinks=True)
+    assert main(["bench", "archive", str(directory), "--out", str(archive)]) == 0
+    before = {p: p.read_bytes() for p in archive.rglob("*") if p.is_file()}
+    assert sweep_cli(toml, directory) == 0  # resumed: every cell is done, so nothing runs
+    assert len(read_journal(directory / "runs.jsonl").events) == 2  # the sweep dir records it
+    assert main(["bench", "archive", str(directory), "--out", str(archive)]) == 0
+    capsys.readouterr()
+    assert {p: p.read_bytes() for p in archive.rglob("*") if p.is_file()} == before
+
+
+def test_a_pack_carries_the_unfinished_cells_and_bases_to_an_archive_that_resumes_them(
+    tiny_local, tmp_path, capsys
+):
+    toml, finished, _ = tiny_local
+    cells = {c.method: c for c in load_sweep(str(toml)).cells}
+    directory, resumed, pack_file = tmp_path / "sw", tmp_path / "resumed", tmp_path / "pack.tar.gz"
+    shutil.copytree(finished, directory, symlinks=True)
+    store = SweepStore(directory)
+    # CEIL stopped mid-cell (its session, no result); AIA's cell never started (its base, no cell).
+    store.result_path(cells["ceil"].id).unlink()
+    (store.session_path(cells["ceil"].id) / "lock").write_text("{}")  # left by a killed run
+    shutil.rmtree(store.cell_dir(cells["aia"].id))
+    expected = sorted(
+        [store.cell_dir(cells["ceil"].id).relative_to(directory),
+         store.base_dir(cells["aia"].base).relative_to(directory)]
+    )
+    assert unfinished_dirs(store) == expected
+    assert main(["bench", "pack", str(directory), "--out", str(pack_file), "--commit", "abc1234"]) == 0
+    assert "packed 2 unfinished" in capsys.readouterr().out
+    with tarfile.open(pack_file) as tar:
+        names = tar.getnames()
+    assert not any(Path(n).name == "lock" for n in names)
+    # Into a copy of the archive, less the sessions: the sweep resumes and computes the same.
+    assert main(["bench", "archive", str(directory), "--out", str(resumed)]) == 0
+    assert main(["bench", "unpack", str(pack_file), "--dir", str(resumed), "--commit", "abc1234"]) == 0
+    assert "unpacked 2 director(ies)" in capsys.readouterr().out
+    assert sweep_cli(toml, resumed) == 0
+    def outcomes(store: SweepStore, method: str) -> list[dict]:  # each round's, less its timings
+        rounds = store.result(cells[method].id)["rounds"]
+        return [{k: v for k, v in r.items() if not k.endswith("_seconds")} for r in rounds]
+
+    for method in ("ceil", "aia"):
+        assert outcomes(SweepStore(resumed), method) == outcomes(SweepStore(finished), method)
+    # Bad input: each refused with the fix, and the sweep directory left as it was.
+    before = {p: p.read_bytes() for p in resumed.rglob("*") if p.is_file()}
+    assert main(["bench", "unpack", str(pack_file), "--dir", str(resumed)]) == 1
+    assert "exists: this sweep directory has that part already" in capsys.readouterr().err
+    fresh = tmp_path / "fresh"
+    assert main(["bench", "unpack", str(pack_file), "--dir", str(fresh), "--commit", "def5678"]) == 1
+    assert "packed by a sweep at abc1234, not def5678" in capsys.readouterr().err
+    (tmp_path / "notes.txt").write_text("not a pack")
+    assert main(["bench", "unpack", str(tmp_path / "notes.txt"), "--dir", str(fresh)]) == 1
+    assert "not a pack" in capsys.readouterr().err
+    outside = tmp_path / "outside.tar.gz"
+    with tarfile.open(outside, "w:gz") as tar:
+        for name in ("carried.json", "sweeps/table2.json"):
+            info = tarfile.TarInfo(name)
+            info.size = 2
+            tar.addfile(info, io.BytesIO(b"{}"))
+    assert main(["bench", "unpack", str(outside), "--dir", str(fresh)]) == 1
+    assert "sweeps/table2.json is not a file of a sweep's cells/ or shared/" in capsys.readouterr().err
+    assert not fresh.exists()
+    with SweepStore(directory).lock():
+        assert main(["bench", "pack", str(directory), "--out", str(tmp_path / "p2.tar.gz")]) == 1
+    assert "is being written by" in capsys.readouterr().err
+    assert {p: p.read_bytes() for p in resumed.rglob("*") if p.is_file()} == before
+
+
+def test_runs_that_did_work_drops_only_runs_that_ran_copied_and_failed_nothing():
+    def run(**fields) -> bytes:
+        return (json.dumps({"event": "run", "ran": 0, "copied": 0, "failed": [], **fields}) + "\n").encode()
+
+    worked = [run(ran=2), run(copied=1), run(failed=["push_button/aia/s0"])]
+    runs = run() + worked[0] + run() + worked[1] + worked[2] + b'{"event": "run", "ra'
+    assert runs_that_did_work(runs) == b"".join(worked) + b'{"event": "run", "ra'
+    assert runs_that_did_work(b"") == b""
 
 
 def test_each_archived_result_names_the_commit_that_computed_it(tmp_path, capsys):

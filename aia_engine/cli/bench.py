@@ -124,6 +124,21 @@ def _add_sweep_parsers(bench_sub: argparse._SubParsersAction) -> None:
                      help="the commit of the code the sweep ran: each newly archived result names it")
     arc.set_defaults(func=Command("aia_engine.cli.bench_results_commands:cmd_bench_archive"))
 
+    pk = bench_sub.add_parser(
+        "pack", help="a stopped sweep's unfinished cells and bases as one file, to resume elsewhere"
+    )
+    pk.add_argument("sweep_dir", metavar="SWEEPDIR", help="the sweep directory (no sweep running)")
+    pk.add_argument("--out", required=True, type=output_file, help="the file to write (a .tar.gz)")
+    pk.add_argument("--commit", type=_commit, help="the commit of the code the sweep ran")
+    pk.set_defaults(func=Command("aia_engine.cli.bench_results_commands:cmd_bench_pack"))
+
+    up = bench_sub.add_parser("unpack", help="add a pack's unfinished cells and bases to a sweep directory")
+    up.add_argument("pack", metavar="PACK", help="a file written by `aia bench pack`")
+    up.add_argument("--dir", required=True, help="the sweep directory to resume (a copy of its archive)")
+    up.add_argument("--commit", type=_commit,
+                    help="refuse a pack made at another commit than this one (the worktree's)")
+    up.set_defaults(func=Command("aia_engine.cli.bench_results_commands:cmd_bench_unpack"))
+
     cost = bench_sub.add_parser("cost", help="where a sweep's time went: each phase of every base and cell")
     cost.add_argument("sweep_dir", metavar="SWEEPDIR", help="a sweep directory or its archive (it reads the sessions' journals)")
     cost.add_argument("--json", type=output_file, help="also write every figure to this JSON file")

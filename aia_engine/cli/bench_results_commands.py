@@ -1,5 +1,5 @@
-"""The benchmarks that read what is on disk: `aia bench compare` (sessions), `report`, `archive`
-and `cost` (sweep directories) and `presets` (their parsers: aia_engine.cli.bench). They load no
+"""The benchmarks that read what is on disk: `aia bench compare` (sessions), `report`, `archive`,
+`pack`, `unpack` and `cost` (sweep directories) and `presets` (their parsers: aia_engine.cli.bench). They load no
 torch, and only `presets` the simulator (it checks each preset's teacher profiles)."""
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from pathlib import Path
 from rich.table import Table
 
 from aia_engine.bench.compare import compare_sessions, write_comparison
+from aia_engine.bench.sweep.carry import pack, unpack
 from aia_engine.bench.sweep.config import load_sweep, preset_names
 from aia_engine.bench.sweep.cost import PHASES, sweep_costs
 from aia_engine.bench.sweep.report import collect_pages, write_report
@@ -68,6 +69,19 @@ def cmd_bench_archive(args: argparse.Namespace) -> int:
     copied = SweepStore(source).archive(out, commit=args.commit)
     results = sum(p.name == RESULT for p in copied)
     _say(f"archived {results} finished cell(s) of {source} into {out} (no sessions)")
+    return 0
+
+
+def cmd_bench_pack(args: argparse.Namespace) -> int:
+    dirs = pack(SweepStore(Path(args.sweep_dir)), Path(args.out), args.commit)
+    size = Path(args.out).stat().st_size / 2**20
+    _say(f"packed {len(dirs)} unfinished cell and base director(ies) of {args.sweep_dir} into {args.out} ({size:.1f} MiB)")
+    return 0
+
+
+def cmd_bench_unpack(args: argparse.Namespace) -> int:
+    carried = unpack(Path(args.pack), SweepStore(Path(args.dir)), args.commit)
+    _say(f"unpacked {len(carried['dirs'])} director(ies) packed {carried['packed_at']} into {args.dir}")
     return 0
 
 

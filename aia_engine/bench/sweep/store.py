@@ -120,7 +120,9 @@ class SweepStore:
         """Copy what the reports, `aia bench cost` and a resumed sweep need, and no session, into
         ``to``: the manifests, runs.jsonl, each finished cell's result.json with its log.txt, and
         the journals of finished cells and bases beside them (``journal.jsonl``, next to where
-        the session was: a resumed sweep never takes it for a session).
+        the session was: a resumed sweep never takes it for a session). A run that found every
+        cell done is left out of the archived runs.jsonl: re-running a sweep to resume it adds
+        nothing to commit.
 
         Each archived result names the commit of the code that computed it (``commit``): the one
         it already names, else the one the archive's copy names (a cell archived before keeps its
@@ -139,7 +141,12 @@ class SweepStore:
             if source.is_file():
                 target = Path(to) / place.relative_to(self.path)
                 target.parent.mkdir(parents=True, exist_ok=True)
-                data = stamped(source, target, commit) if source.name == RESULT else source.read_bytes()
+                if source.name == RESULT:
+                    data = stamped(source, target, commit)
+                elif source == self.path / "runs.jsonl":
+                    data = runs_that_did_work(source.read_bytes())
+                else:
+                    data = source.read_bytes()
                 write_bytes_atomic(target, data)
                 copied.append(target)
         return copied
@@ -150,6 +157,20 @@ class SweepStore:
         directory.mkdir(parents=True, exist_ok=True)
         with open(directory / "log.txt", "a") as f:
             f.write(f"{time.strftime('%H:%M:%S')} {text}\n")
+
+
+def runs_that_did_work(runs: bytes) -> bytes:
+    """The lines of a runs.jsonl less the runs that ran, copied and failed no cell."""
+    kept = []
+    for line in runs.splitlines(keepends=True):
+        try:
+            run = json.loads(line)
+        except ValueError:  # a torn last line is kept as it is
+            run = {}
+        idle = isinstance(run, dict) and run.get("event") == "run" and run.get("ran") == 0
+        if not (idle and run.get("copied") == 0 and not run.get("failed")):
+            kept.append(line)
+    return b"".join(kept)
 
 
 def read_result(path: Path) -> dict | None:
