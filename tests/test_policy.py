@@ -11,7 +11,7 @@ from aia_engine.policy.checkpoint import Checkpoint, CheckpointError, load_check
 from aia_engine.policy.config import TrainConfig
 from aia_engine.policy.dataset import SequenceDataset
 from aia_engine.policy.network import ConvLSTMPolicy, PolicyConfig
-from aia_engine.policy.train import evaluate_loss, forward_batch, train, weighted_loss
+from aia_engine.policy.train import evaluate_loss, forward_batch, random_shift, train, weighted_loss
 from aia_engine.tasks.env import Observation
 from conftest import make_episode
 
@@ -30,6 +30,20 @@ def test_overfits_a_tiny_dataset():
     train(policy, data, TrainConfig(epochs=150, batch_size=3, lr=3e-3, threads=1))
     after = evaluate_loss(policy, data)
     assert after < before / 10, (before, after)
+
+
+def test_random_shift_moves_each_sequence_by_one_offset_with_its_edges_repeated():
+    images = torch.randint(0, 256, (6, 2, 3, 5, 7), dtype=torch.uint8, generator=torch.Generator().manual_seed(1))
+    draws = torch.randint(-3, 4, (6, 2), generator=torch.Generator().manual_seed(7))
+    shifted = random_shift(images, 3, torch.Generator().manual_seed(7))
+    for i, (dy, dx) in enumerate(draws.tolist()):  # the definition, one pixel at a time
+        for y in range(5):
+            for x in range(7):
+                source = images[i, :, :, min(max(y + dy, 0), 4), min(max(x + dx, 0), 6)]
+                assert torch.equal(shifted[i, :, :, y, x], source), (i, dy, dx, y, x)
+    assert torch.equal(random_shift(images, 0, torch.Generator()), images)
+    with pytest.raises(ValueError, match="does not fit a 5x7 frame"):
+        random_shift(images, 5, torch.Generator())
 
 
 def test_zero_weight_removes_a_steps_influence():

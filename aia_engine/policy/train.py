@@ -73,12 +73,21 @@ def random_shift(images: torch.Tensor, max_shift: int, generator: torch.Generato
     if max_shift <= 0:
         return images
     b, _, _, h, w = images.shape
+    if max_shift >= min(h, w):
+        raise ValueError(f"a shift of up to {max_shift} pixels does not fit a {h}x{w} frame")
     offsets = torch.randint(-max_shift, max_shift + 1, (b, 2), generator=generator)
     out = torch.empty_like(images)
     for i, (dy, dx) in enumerate(offsets.tolist()):
-        rows = (torch.arange(h) + dy).clamp_(0, h - 1)
-        cols = (torch.arange(w) + dx).clamp_(0, w - 1)
-        out[i] = images[i][:, :, rows][:, :, :, cols]
+        # out[y, x] = images[clamp(y + dy), clamp(x + dx)], as slice copies (a gather along the
+        # last two axes is several times slower): the part of the frame that moves, then the
+        # repeated edge columns and rows, each a copy of the moved part's edge.
+        y0, y1, x0, x1 = max(0, -dy), min(h, h - dy), max(0, -dx), min(w, w - dx)
+        o = out[i]
+        o[:, :, y0:y1, x0:x1] = images[i][:, :, y0 + dy : y1 + dy, x0 + dx : x1 + dx]
+        o[:, :, y0:y1, :x0] = o[:, :, y0:y1, x0 : x0 + 1]
+        o[:, :, y0:y1, x1:] = o[:, :, y0:y1, x1 - 1 : x1]
+        o[:, :, :y0] = o[:, :, y0 : y0 + 1]
+        o[:, :, y1:] = o[:, :, y1 - 1 : y1]
     return out
 
 
