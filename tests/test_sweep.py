@@ -264,8 +264,9 @@ def test_a_run_that_found_every_cell_done_leaves_the_archive_as_it_was(tiny_loca
     shutil.copytree(finished, directory, symlinks=True)
     assert main(["bench", "archive", str(directory), "--out", str(archive)]) == 0
     before = {p: p.read_bytes() for p in archive.rglob("*") if p.is_file()}
+    runs = len(read_journal(directory / "runs.jsonl").events)
     assert sweep_cli(toml, directory) == 0  # resumed: every cell is done, so nothing runs
-    assert len(read_journal(directory / "runs.jsonl").events) == 2  # the sweep dir records it
+    assert len(read_journal(directory / "runs.jsonl").events) == runs + 1  # the sweep dir records it
     assert main(["bench", "archive", str(directory), "--out", str(archive)]) == 0
     capsys.readouterr()
     assert {p: p.read_bytes() for p in archive.rglob("*") if p.is_file()} == before
