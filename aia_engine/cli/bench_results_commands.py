@@ -73,6 +73,7 @@ def cmd_bench_archive(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_pack(args: argparse.Namespace) -> int:
+    _require_sweep_dirs([args.sweep_dir])
     dirs = pack(SweepStore(Path(args.sweep_dir)), Path(args.out), args.commit)
     size = Path(args.out).stat().st_size / 2**20
     _say(f"packed {len(dirs)} unfinished cell and base director(ies) of {args.sweep_dir} into {args.out} ({size:.1f} MiB)")

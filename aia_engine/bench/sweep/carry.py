@@ -63,8 +63,6 @@ def pack(store: SweepStore, out: Path, commit: str | None = None) -> list[Path]:
     """Write the unfinished directories of ``store`` to ``out`` (a gzipped tar), with a
     ``carried.json`` naming ``commit``; returns the directories. Refused while a sweep writes
     to ``store``: a session mid-write is not one to resume."""
-    if not (store.path / "sweeps").is_dir():
-        raise CarryError(f"{store.path}: not a sweep directory (no sweeps/ in it); run `aia bench sweep` first")
     with store.lock():
         dirs = unfinished_dirs(store)
         carried = {"commit": commit, "packed_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

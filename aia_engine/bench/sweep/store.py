@@ -167,8 +167,9 @@ def runs_that_did_work(runs: bytes) -> bytes:
             run = json.loads(line)
         except ValueError:  # a torn last line is kept as it is
             run = {}
-        idle = isinstance(run, dict) and run.get("event") == "run" and run.get("ran") == 0
-        if not (idle and run.get("copied") == 0 and not run.get("failed")):
+        idle = isinstance(run, dict) and run.get("event") == "run" and run.get("ran") == 0 \
+            and run.get("copied") == 0 and not run.get("failed")
+        if not idle:
             kept.append(line)
     return b"".join(kept)
 
