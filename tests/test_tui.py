@@ -504,13 +504,20 @@ async def test_display_ends_on_the_newest_frame_of_a_20_hz_engine(root, tmp_path
     app = make_app(root, tmp_path, start={"task": "pick_and_lift", "method": "aia"})
     async with app.run_test(size=(100, 30)) as pilot:
         client = await teach(pilot, app)
-        feed = client.run_at(20, 3.0)
-        await until(pilot, lambda: not feed.is_alive(), timeout=30.0)
         canvas = app.screen.query_one("#wrist", CameraView).canvas
+        started = time.monotonic()
+
+        def paints() -> int:
+            return sum(t > started for t in tuple(canvas._painted_at))  # a copy: the app appends to it
+
+        # Three seconds of frames, and on until it has painted twice while they come (not only
+        # at the end); however slow painting is, the frames keep coming faster than it.
+        feed = client.run_at(20, 3.0, until=lambda: paints() >= 2)
+        await until(pilot, lambda: not feed.is_alive(), timeout=150.0)
+        assert paints() >= 2, "it painted at most once while the frames came"
         newest = gradient(128, 128, client.step - 1)
         await until(pilot, lambda: canvas._source is not None and np.array_equal(canvas._source[0], newest)
                     and canvas.picture is not None, timeout=30.0)
-        assert len(canvas._painted_at) >= 2  # it painted while the frames came, not only at the end
 
 
 # -- keys everywhere -----------------------------------------------------------------------------

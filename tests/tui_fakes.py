@@ -198,13 +198,18 @@ class FakeClient:
         self.stderr += last_words + "\n"
         self.alive, self.returncode = False, code
 
-    def run_at(self, hz: float, seconds: float) -> threading.Thread:
-        """Tick in a thread at ``hz`` for ``seconds`` (an engine at the control rate)."""
+    def run_at(self, hz: float, seconds: float, until=None, longest: float = 120.0) -> threading.Thread:
+        """Tick in a thread at ``hz`` (an engine at the control rate) for ``seconds``, and then on
+        while ``until()`` is false, ``longest`` seconds at most: a test that waits for the app to
+        do something while frames come does not depend on how loaded the machine is."""
 
         def loop():
-            deadline = time.monotonic() + seconds
-            next_tick = time.monotonic()
-            while time.monotonic() < deadline and self.alive:
+            start = time.monotonic()
+            next_tick = start
+            while self.alive:
+                now = time.monotonic()
+                if now >= start + longest or (now >= start + seconds and (until is None or until())):
+                    break
                 self.tick()
                 next_tick += 1 / hz
                 time.sleep(max(0.0, next_tick - time.monotonic()))
