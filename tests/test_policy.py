@@ -46,6 +46,32 @@ def test_random_shift_moves_each_sequence_by_one_offset_with_its_edges_repeated(
         random_shift(images, 5, torch.Generator())
 
 
+def test_a_batch_holds_each_sequences_frames_channels_last_with_its_last_frame_repeated():
+    episodes = [make_episode(length=n, seed=s, scene=False) for s, n in ((1, 4), (2, 7), (3, 5))]
+    batch = SequenceDataset(episodes).batch([2, 0, 1])
+    assert batch.images.shape == (3, 7, 3, 128, 128)
+    assert batch.images.permute(0, 1, 3, 4, 2).is_contiguous()  # (B, T, H, W, 3) in memory
+    for row, episode in enumerate(episodes[i] for i in (2, 0, 1)):
+        for t in range(7):
+            expected = torch.from_numpy(episode.frames[min(t, episode.length - 1)]).permute(2, 0, 1)
+            assert torch.equal(batch.images[row, t], expected), (row, t)
+        assert batch.mask[row].tolist() == [t < episode.length for t in range(7)]
+
+
+def test_the_frames_memory_layout_changes_no_shifted_frame_and_no_prediction():
+    torch.manual_seed(0)
+    batch = SequenceDataset([make_episode(length=n, seed=n, scene=False) for n in (6, 9)]).batch([0, 1])
+    nchw = batch.images.contiguous()
+    assert not torch.equal(torch.tensor(nchw.stride()), torch.tensor(batch.images.stride()))
+    shifted = random_shift(batch.images, 4, torch.Generator().manual_seed(3))
+    assert torch.equal(shifted, random_shift(nchw, 4, torch.Generator().manual_seed(3)))
+    policy = ConvLSTMPolicy(SMALL)
+    with torch.no_grad():
+        channels_last = forward_batch(policy, batch)
+        batch.images = nchw
+        assert torch.equal(forward_batch(policy, batch), channels_last)
+
+
 def test_zero_weight_removes_a_steps_influence():
     torch.manual_seed(0)
     data = tiny_dataset(n=1)

@@ -19,7 +19,7 @@ from aia_engine.policy.normalise import Normaliser
 
 @dataclass
 class Batch:
-    images: torch.Tensor  # (B, T, 3, H, W) uint8
+    images: torch.Tensor  # (B, T, 3, H, W) uint8, channels last in memory (a view of (B, T, H, W, 3))
     proprio: torch.Tensor  # (B, T, 8) normalised
     actions: torch.Tensor  # (B, T, 8) normalised targets
     weights: torch.Tensor  # (B, T); 0 on padding
@@ -46,8 +46,9 @@ class SequenceDataset:
             weights = [np.ones(ep.length, np.float32) for ep in episodes]
         self.lengths = np.array([ep.length for ep in episodes])
         self.starts = np.concatenate([[0], np.cumsum(self.lengths)[:-1]])
-        frames = np.concatenate([ep.frames for ep in episodes])
-        self.frames = torch.from_numpy(frames).permute(0, 3, 1, 2).contiguous()
+        # (N, H, W, 3), as recorded: channels last is the layout the convolutions run in, so a
+        # batch is one row copy per frame and never a transpose.
+        self.frames = torch.from_numpy(np.concatenate([ep.frames for ep in episodes]))
         proprio = np.concatenate([ep.proprio for ep in episodes])
         actions = np.concatenate([ep.actions for ep in episodes])
         w = np.concatenate([np.asarray(x, np.float32) for x in weights])
@@ -71,8 +72,10 @@ class SequenceDataset:
         rows = self.starts[list(indices), None] + np.minimum(steps, self.lengths[list(indices), None] - 1)
         valid = torch.from_numpy(steps[None, :] < self.lengths[list(indices), None])
         idx = torch.from_numpy(rows)
+        # index_select copies whole frames (several times faster than indexing with idx).
+        images = self.frames.index_select(0, idx.reshape(-1)).view(*rows.shape, *self.frames.shape[1:])
         return Batch(
-            images=self.frames[idx],
+            images=images.permute(0, 1, 4, 2, 3),
             proprio=self.proprio[idx],
             actions=self.actions[idx],
             weights=self.weights[idx] * valid,

@@ -55,10 +55,12 @@ ENCODER_CHUNK = 64
 def forward_batch(policy: ConvLSTMPolicy, batch: Batch) -> torch.Tensor:
     """Predicted normalised actions (B, T, A); the encoder sees only real (unpadded) steps."""
     b, t = batch.mask.shape
-    flat = batch.images.reshape(b * t, *batch.images.shape[2:])
+    # Frames selected in (N, H, W, 3) memory, whole frames at a time, and handed on as the
+    # channels-last view the encoder runs in: no transpose on the way (one, if given NCHW).
+    frames = batch.images.reshape(b * t, *batch.images.shape[2:]).permute(0, 2, 3, 1).contiguous()
     real = batch.mask.reshape(-1).nonzero().squeeze(1)
     features = torch.cat([
-        policy.encoder(flat.index_select(0, real[i : i + ENCODER_CHUNK]))
+        policy.encoder(frames.index_select(0, real[i : i + ENCODER_CHUNK]).permute(0, 3, 1, 2))
         for i in range(0, len(real), ENCODER_CHUNK)
     ])
     sequence = features.new_zeros(b * t, features.shape[-1]).index_copy(0, real, features)
