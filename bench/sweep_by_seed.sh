@@ -15,8 +15,8 @@
 #
 # Where the disk does not outlive a working session, bench/stop_sweep.sh stops the run and
 # commits its unfinished cells and bases as docs/results/unfinished.tar.gz (`aia bench pack`);
-# a run into a SWEEP_DIR with no sessions unpacks it first, and the next results commit removes
-# it (the pair it carried is then done).
+# a run into a SWEEP_DIR with no sessions unpacks it first, and the first commit of new results
+# removes it (pairs run in order: the pair it carried is then done; a pair found done keeps it).
 set -u
 if [ $# -lt 3 ]; then
   echo "usage: $0 WORKTREE PRESETS SEEDS [TASKS]  (e.g. $0 ../sweep-902c82c \"table2 table1\" \"0 1 2\")" >&2
@@ -75,14 +75,19 @@ for PRESET in $PRESETS; do
       REPORTS=$(sed -n 's/^wrote //p' "$DIR/report.out")
       "$ARCHIVER" bench cost "$ARCHIVE" --json "$RESULTS/sweep_cost.json" >> "$DIR/sweep.out" 2>&1 || exit 1
       PATHS="$ARCHIVE $RESULTS/sweep_cost.json $REPORTS"
-      if (cd "$MAIN" && git ls-files --error-unmatch "$PACK" > /dev/null 2>&1); then
-        rm -f "$PACK"  # `git add` below stages its removal
-        PATHS="$PATHS $PACK"
-      fi
       for try in 1 2 3 4 5 6; do  # another commit in this checkout may hold the index for a moment
         (cd "$MAIN" && git add -- $PATHS) >> "$LOG" 2>&1 || { sleep 10; continue; }
-        (cd "$MAIN" && git diff --cached --quiet -- $PATHS) && break  # nothing new
-        (cd "$MAIN" && git commit -q -m "results: $PRESET, $T seed $S, at $SHA, with the reports" -- $PATHS) \
+        # Nothing new: a pair an earlier run finished. A pack stays for the pair it carries.
+        (cd "$MAIN" && git diff --cached --quiet -- $PATHS) && break
+        COMMIT=$PATHS
+        if git -C "$MAIN" cat-file -e HEAD:docs/results/unfinished.tar.gz 2> /dev/null; then
+          # New results: the pack's pair has landed (pairs run in order, and its pair was the
+          # one in progress), so the pack goes in the same commit.
+          (cd "$MAIN" && git rm -q --cached --ignore-unmatch -- "$PACK") >> "$LOG" 2>&1 || { sleep 10; continue; }
+          rm -f "$PACK"
+          COMMIT="$PATHS $PACK"
+        fi
+        (cd "$MAIN" && git commit -q -m "results: $PRESET, $T seed $S, at $SHA, with the reports" -- $COMMIT) \
           >> "$LOG" 2>&1 && break
         sleep 10
       done

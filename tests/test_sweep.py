@@ -330,6 +330,60 @@ def test_a_pack_carries_the_unfinished_cells_and_bases_to_an_archive_that_resume
     assert {p: p.read_bytes() for p in resumed.rglob("*") if p.is_file()} == before
 
 
+def test_the_runner_keeps_a_pack_through_pairs_found_done_and_removes_it_with_new_results(tiny_local, tmp_path):
+    """bench/sweep_by_seed.sh on the tiny sweep, with a checkout and a pinned worktree of their
+    own: a pair that an earlier run finished makes no commit and leaves the pack; the pair that
+    lands new results commits them and the pack's removal together."""
+    toml, finished, _ = tiny_local
+    runner = Path(__file__).resolve().parents[1] / "bench" / "sweep_by_seed.sh"
+    env = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
+           "GIT_COMMITTER_EMAIL": "t@t", "WORKERS": "1"}
+    checkout, worktree, directory = tmp_path / "main", tmp_path / "wt", tmp_path / "sw"
+
+    def git(repo: Path, *args: str) -> str:
+        return subprocess.run(["git", "-C", str(repo), *args], env=env, check=True, capture_output=True,
+                              text=True).stdout
+
+    for repo in (checkout, worktree):
+        repo.mkdir()
+        git(repo, "init", "-q")
+        (repo / ".venv").symlink_to(sys.prefix)  # this interpreter's aia, as `make` installs it
+        (repo / "README.md").write_text("x\n")
+        git(repo, "add", "README.md")
+        git(repo, "commit", "-q", "-m", "start")
+    shutil.copytree(finished, directory, symlinks=True)
+    results = checkout / "docs" / "results"
+    assert main(["bench", "archive", str(directory), "--out", str(results / "archive"), "--commit", "abc1234"]) == 0
+    assert main(["bench", "report", str(results / "archive"), "--out", str(results)]) == 0
+    assert main(["bench", "cost", str(results / "archive"), "--json", str(results / "sweep_cost.json")]) == 0
+    (results / "unfinished.tar.gz").write_bytes(b"the pair in progress")
+    git(checkout, "add", "docs")
+    git(checkout, "commit", "-q", "-m", "results so far, and a pack")
+
+    def run() -> None:
+        done = subprocess.run(["bash", str(runner), str(worktree), str(toml), "0"], cwd=tmp_path,
+                              env={**env, "CHECKOUT": str(checkout), "SWEEP_DIR": str(directory)},
+                              capture_output=True, text=True, timeout=900)
+        assert done.returncode == 0, (done.stderr, (directory / "by_seed.log").read_text())
+
+    commits = git(checkout, "rev-list", "--count", "HEAD")
+    run()  # every cell is in the archive: the pair is found done
+    assert git(checkout, "rev-list", "--count", "HEAD") == commits
+    assert git(checkout, "ls-files", "docs/results/unfinished.tar.gz").strip()
+    assert (results / "unfinished.tar.gz").is_file() and not git(checkout, "status", "--porcelain", "--untracked-files=no")
+    bc = next(c for c in load_sweep(str(toml)).cells if c.method == "bc")
+    git(checkout, "rm", "-q", f"docs/results/archive/cells/{bc.id}/result.json")
+    git(checkout, "commit", "-q", "-m", "one result less")
+    SweepStore(directory).result_path(bc.id).unlink()
+    run()  # BC's cell runs again: new results, and the pack goes with them
+    sha = git(worktree, "rev-parse", "--short", "HEAD").strip()
+    assert git(checkout, "log", "-1", "--format=%s") == f"results: {toml}, push_button seed 0, at {sha}, with the reports\n"
+    changed = git(checkout, "show", "--name-status", "--format=", "HEAD").splitlines()
+    assert "D\tdocs/results/unfinished.tar.gz" in changed
+    assert f"A\tdocs/results/archive/cells/{bc.id}/result.json" in changed
+    assert not (results / "unfinished.tar.gz").exists() and not git(checkout, "status", "--porcelain", "--untracked-files=no")
+
+
 def test_runs_that_did_work_drops_only_runs_that_ran_copied_and_failed_nothing():
     def run(**fields) -> bytes:
         return (json.dumps({"event": "run", "ran": 0, "copied": 0, "failed": [], **fields}) + "\n").encode()
