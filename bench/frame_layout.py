@@ -10,8 +10,6 @@ update each way, and checks that both give the same batch, loss and gradients, b
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 import torch
@@ -21,6 +19,7 @@ from aia_engine.policy.config import TrainConfig
 from aia_engine.policy.dataset import Batch, SequenceDataset
 from aia_engine.policy.network import ConvLSTMPolicy
 from aia_engine.policy.train import ENCODER_CHUNK, forward_batch, random_shift, weighted_loss
+from timing import interleaved_medians  # bench/ is the path of a script run from it
 
 
 def batch_from_nchw(data: SequenceDataset, nchw: torch.Tensor, indices: list[int]) -> Batch:
@@ -47,20 +46,6 @@ def forward_from_nchw(policy: ConvLSTMPolicy, batch: Batch) -> torch.Tensor:
     sequence = features.new_zeros(b * t, features.shape[-1]).index_copy(0, real, features)
     out, _ = policy.lstm(torch.cat([sequence.reshape(b, t, -1), batch.proprio], dim=-1))
     return policy.head(out)
-
-
-def interleaved_medians(runs: list, repeats: int) -> list[float]:
-    """Median seconds of each run, timed in turn within every repeat, so that a machine whose
-    load changes while it runs slows each of them alike."""
-    for run in runs:
-        run()
-    times = [[] for _ in runs]
-    for _ in range(repeats):
-        for run, spent in zip(runs, times):
-            start = time.perf_counter()
-            run()
-            spent.append(time.perf_counter() - start)
-    return [statistics.median(spent) for spent in times]
 
 
 def episodes(n: int, length: int, rng: np.random.Generator) -> list[Episode]:

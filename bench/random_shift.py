@@ -10,8 +10,6 @@ checks that both give the same frames.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import torch
 
@@ -19,6 +17,7 @@ from aia_engine.policy.config import TrainConfig
 from aia_engine.policy.dataset import Batch
 from aia_engine.policy.network import ConvLSTMPolicy
 from aia_engine.policy.train import forward_batch, random_shift, weighted_loss
+from timing import interleaved_medians  # bench/ is the path of a script run from it
 
 
 def random_shift_by_gather(images: torch.Tensor, max_shift: int, generator: torch.Generator) -> torch.Tensor:
@@ -31,16 +30,6 @@ def random_shift_by_gather(images: torch.Tensor, max_shift: int, generator: torc
         cols = (torch.arange(w) + dx).clamp_(0, w - 1)
         out[i] = images[i][:, :, rows][:, :, :, cols]
     return out
-
-
-def median_seconds(run, repeats: int) -> float:
-    run()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -70,8 +59,8 @@ def main() -> None:
 
     rows = []
     for name, shift in (("gather", random_shift_by_gather), ("slices", random_shift)):
-        alone = median_seconds(lambda: shift(images, 4, torch.Generator().manual_seed(0)), repeats)
-        whole = median_seconds(lambda: update(shift), repeats)
+        [alone] = interleaved_medians([lambda: shift(images, 4, torch.Generator().manual_seed(0))], repeats)
+        [whole] = interleaved_medians([lambda: update(shift)], repeats)
         rows.append((name, alone, whole))
         print(f"{name:7s} shift {alone:6.3f} s   training update {whole:6.3f} s   (medians of {repeats})")
     (_, gather_alone, gather_whole), (_, slices_alone, slices_whole) = rows
