@@ -42,6 +42,28 @@ def mean_interval(values) -> tuple[float, float, float]:
     return mean, mean - half, mean + half
 
 
+def rate_difference_se(a: float, n_a: int, b: float, n_b: int) -> float:
+    """Standard error of one run's difference of two success rates ``a - b`` over ``n_a`` and
+    ``n_b`` episodes, with one success and one failure added to each (Agresti-Caffo), so a rate
+    of 0% or 100% still has an error."""
+    pa, pb = (a * n_a + 1) / (n_a + 2), (b * n_b + 1) / (n_b + 2)
+    return math.sqrt(pa * (1 - pa) / (n_a + 2) + pb * (1 - pb) / (n_b + 2))
+
+
+def paired_interval(differences, standard_errors) -> tuple[float, float, float]:
+    """Mean and 95% t interval of per-seed differences whose spread is taken as at least the
+    seeds' own sampling error (root mean square of ``standard_errors``): a few seeds that agree
+    by chance (+4 and +4 over 50 episodes each) would otherwise give a zero-width interval and
+    a confident verdict. A single seed has a zero-width interval (no verdict is drawn from it)."""
+    d = np.asarray(differences, dtype=float)
+    mean = float(d.mean())
+    if len(d) < 2:
+        return mean, mean, mean
+    floor = math.sqrt(float(np.mean(np.square(standard_errors))))
+    half = t95(len(d) - 1) * max(float(d.std(ddof=1)), floor) / math.sqrt(len(d))
+    return mean, mean - half, mean + half
+
+
 def clipped_interval(values) -> tuple[float, float, float]:
     """``mean_interval`` of rates, the interval kept within 0..1 (a t interval over few seeds
     easily runs past both ends)."""

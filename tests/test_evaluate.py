@@ -5,7 +5,7 @@ import pytest
 from aia_engine import limits
 from aia_engine.data.seeds import eval_seed
 from aia_engine.policy.evaluate import SeedClashError, evaluate, worker_count
-from aia_engine.stats import mean_interval, wilson_interval
+from aia_engine.stats import mean_interval, paired_interval, rate_difference_se, wilson_interval
 
 
 def test_oracle_as_policy_reaches_every_stage():
@@ -39,6 +39,23 @@ def test_mean_interval_uses_t_for_few_seeds():
     mean, lo, hi = mean_interval([0.2, 0.4, 0.6])
     assert mean == pytest.approx(0.4)
     assert hi - mean == pytest.approx(4.303 * 0.2 / 3**0.5)
+
+
+def test_a_rate_difference_has_an_error_even_at_0_and_100_percent():
+    # 0 of 48 and 48 of 48, one success and one failure added to each: 1/50 and 49/50.
+    assert rate_difference_se(0.0, 48, 1.0, 48) == pytest.approx((2 * 0.02 * 0.98 / 50) ** 0.5)
+    assert rate_difference_se(0.5, 48, 0.5, 48) == pytest.approx((2 * 0.25 / 50) ** 0.5)
+
+
+def test_paired_interval_is_no_narrower_than_the_seeds_sampling_error():
+    # Two seeds that agree by chance: the spread is the root mean square of their errors.
+    mean, lo, hi = paired_interval([0.04, 0.04], [0.1, 0.1])
+    assert mean == pytest.approx(0.04) and hi - mean == pytest.approx(12.706 * 0.1 / 2**0.5)
+    assert mean - lo == pytest.approx(hi - mean)
+    # Seeds that spread more than their errors: the plain t interval.
+    assert paired_interval([0.1, 0.3], [0.01, 0.03]) == pytest.approx(mean_interval([0.1, 0.3]))
+    # One seed: no interval to draw a verdict from.
+    assert paired_interval([0.2], [0.05]) == (0.2, 0.2, 0.2)
 
 
 def test_workers_never_exceed_the_episodes_nor_the_bound():

@@ -581,12 +581,28 @@ def test_report_means_intervals_and_verdicts_are_exact(tmp_path):
     assert data["cells"] == {"total": 19, "preset_total": None, "finished": 18, "missing": ["push_button/eva/s0"]}
     verdicts = {c["task"]: c for c in data["aia_vs_ceil"]}
     assert verdicts["push_button"]["differences"] == pytest.approx([0.3, 0.3, 0.3])
-    assert verdicts["push_button"]["interval95"] == pytest.approx([0.3, 0.3])
+    # Three seeds that agree exactly: the spread is the seeds' own sampling error over 50
+    # episodes each (one success and one failure added per rate), not zero.
+    def error(a, b):
+        pa, pb = (50 * a + 1) / 52, (50 * b + 1) / 52
+        return pa * (1 - pa) / 52 + pb * (1 - pb) / 52
+    floor = ((error(0.5, 0.2) + error(0.7, 0.4) + error(0.9, 0.6)) / 3) ** 0.5
+    half = 4.303 * floor / 3**0.5
+    assert verdicts["push_button"]["interval95"] == pytest.approx([0.3 - half, 0.3 + half])
     assert verdicts["close_microwave"]["mean_difference"] == pytest.approx(-0.1)
+    # What teaching added: CEIL's last round minus its round 0 (BC's 10, 20, 30%) per seed.
+    gains = {(g["task"], g["label"]): g for g in data["teaching_gains"]}
+    assert set(gains) == {(t, m) for t in ("push_button", "close_microwave") for m in ("ceil", "aia")}
+    ceil_gain = gains[("push_button", "ceil")]
+    assert ceil_gain["differences"] == pytest.approx([0.1, 0.2, 0.3])
+    assert ceil_gain["round_0"] == pytest.approx(0.2) and ceil_gain["last_round"] == pytest.approx(0.4)
+    assert ceil_gain["interval95"] == pytest.approx([0.2 - 4.303 * 0.1 / 3**0.5, 0.2 + 4.303 * 0.1 / 3**0.5])
     write_report([page], tmp_path / "out", PAPER)
     text = (tmp_path / "out" / "demo.md").read_text()
-    assert ("push_button: AIA 70%, CEIL 40%: +30 (95% interval +30 to +30) over 3 seeds; "
-            "AIA is better than CEIL here.") in text
+    assert ("push_button: AIA 70%, CEIL 40%: +30 (95% interval +8 to +52; by seed +30, +30, +30) "
+            "over 3 seeds; AIA is better than CEIL here.") in text
+    assert "| push_button | ceil | 20% | 40% | +20 | +10, +20, +30 | -5 to +45 | no difference to tell at 3 seeds |" in text
+    assert "| push_button | aia | 20% | 70% | +50 | +40, +50, +60 | +25 to +75 | better than not teaching |" in text
     assert "close_microwave: AIA 60%, CEIL 70%: -10" in text and "AIA does not beat CEIL here" in text
     if PAPER:
         # The paper beside ours: Table I's CEIL after 2 rounds, BC-20, Fig. 7's AIA, Table II.

@@ -54,6 +54,8 @@ def markdown(data: dict, stem: str, layout: dict) -> str:
     lines += ["", f"![success heatmap]({stem}-heatmap.svg)", ""]
     if data["aia_vs_ceil"]:
         lines += _comparison(data["aia_vs_ceil"])
+    if data.get("teaching_gains"):
+        lines += _gains_table(data)
     lines += _rounds_table(data, stem)
     lines += _lengths_table(data)
     lines += _teaching_table(data)
@@ -104,13 +106,16 @@ def _comparison(comparisons: list[dict]) -> list[str]:
     lines = [
         "## AIA against CEIL",
         "",
-        "After the last round, AIA minus CEIL in percentage points, paired by seed:",
+        "After the last round, AIA minus CEIL in percentage points, paired by seed; the 95% "
+        "t interval over seeds takes the seeds' spread as at least their own sampling error over "
+        "their evaluation episodes, so seeds that agree by chance do not make a confident verdict:",
         "",
     ]
     for c in comparisons:
         diff, (lo, hi) = c["mean_difference"], c["interval95"]
         n = len(c["seeds"])
-        spread = f" (95% interval {points(lo)} to {points(hi)})" if n > 1 else ""
+        by_seed = ", ".join(points(d) for d in c["differences"])
+        spread = f" (95% interval {points(lo)} to {points(hi)}; by seed {by_seed})" if n > 1 else ""
         if n > 1 and lo > 0:
             verdict = "AIA is better than CEIL here"
         elif n > 1 and hi < 0:
@@ -124,6 +129,37 @@ def _comparison(comparisons: list[dict]) -> list[str]:
             f"{points(diff)}{spread} over {n} seed{'s' if n > 1 else ''}; {verdict}."
         )
     return lines + [""]
+
+
+def _gains_table(data: dict) -> list[str]:
+    """Whether teaching beat not teaching: an operator's first question, which a success table
+    answers only by comparing columns by eye."""
+    place = {t: i for i, t in enumerate(data["tasks"])}, {m: i for i, m in enumerate(data["labels"])}
+    rows = []
+    for g in sorted(data["teaching_gains"], key=lambda g: (place[0][g["task"]], place[1][g["label"]])):
+        n, (lo, hi) = len(g["seeds"]), g["interval95"]
+        if n > 1 and lo > 0:
+            verdict = "better than not teaching"
+        elif n > 1 and hi < 0:
+            verdict = "worse than not teaching"
+        else:
+            verdict = f"no difference to tell at {n} seed{'s' if n > 1 else ''}"
+        rows.append([
+            g["task"], g["label"], percent(g["round_0"]), percent(g["last_round"]),
+            points(g["mean_difference"]), ", ".join(points(d) for d in g["differences"]),
+            f"{points(lo)} to {points(hi)}" if n > 1 else "–", verdict,
+        ])
+    return [
+        "## What teaching added",
+        "",
+        "Each teaching method's success after its last round minus its round 0 (BC on the same "
+        "demonstrations, standardised as the method standardises them), in percentage points, "
+        "paired by seed, with the interval as above: whether an operator who taught got a better "
+        "policy than one who did not.",
+        "",
+        table(["task", "method", "round 0", "last round", "change", "by seed", "95% interval", "verdict"], rows, 2),
+        "",
+    ]
 
 
 def _rounds_table(data: dict, stem: str) -> list[str]:

@@ -6,7 +6,9 @@ The unit of replication is the seed: each seed is a whole teaching run (its own
 demonstrations, teaching episodes and evaluation scenes) and gives one success rate per round,
 over that round's evaluation episodes. A table cell is the mean of those rates over seeds with
 the 95% Student-t interval of the mean (clipped to 0-100%; one seed gives no interval). AIA
-against CEIL is the paired difference over the seeds both have, with its t interval.
+against CEIL is the paired difference over the seeds both have, with its t interval (its spread
+no smaller than the seeds' own sampling error over their evaluation episodes); what teaching
+added is each teaching method's last round minus its round 0, paired the same way.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from aia_engine.bench.sweep.store import SweepStore
 from aia_engine.data.atomic import write_bytes_atomic
 from aia_engine.render.charts import curves_svg, heatmap_svg
 from aia_engine.render.sweep import curve_data, heatmap_data, markdown
-from aia_engine.stats import clipped_interval, mean_interval
+from aia_engine.stats import clipped_interval, paired_interval, rate_difference_se
 
 STATISTIC = (
     "mean over seeds of each seed's success rate over its evaluation episodes; 95% Student-t "
@@ -166,6 +168,7 @@ def aggregate(page: Page, paper: dict | None) -> dict:
         ),
         "rows": rows,
         "aia_vs_ceil": compare_labels(page, labels, "aia", "ceil"),
+        "teaching_gains": teaching_gains(page, labels),
     }
 
 
@@ -210,18 +213,18 @@ def main_columns(rows: list[dict], order: list[str], layout: str) -> list[list]:
 
 def compare_labels(page: Page, labels: dict[str, str], a: str, b: str) -> list[dict]:
     """Per task, label ``a`` minus label ``b`` after their last rounds, paired by seed."""
-    finals: dict[tuple[str, str], dict[int, float]] = defaultdict(dict)
+    finals: dict[tuple[str, str], dict[int, dict]] = defaultdict(dict)
     for c in page.manifest["cells"]:
         result = page.results.get(c["id"])
         if result is not None and labels[c["id"]] in (a, b):
-            finals[(c["task"], labels[c["id"]])][c["seed"]] = result["rounds"][-1]["success_rate"]
+            finals[(c["task"], labels[c["id"]])][c["seed"]] = result["rounds"][-1]
     out = []
     for task in dict.fromkeys(c["task"] for c in page.manifest["cells"]):
         seeds = sorted(set(finals.get((task, a), {})) & set(finals.get((task, b), {})))
         if not seeds:
             continue
-        diffs = [finals[(task, a)][s] - finals[(task, b)][s] for s in seeds]
-        mean, lo, hi = mean_interval(diffs)
+        pairs = [(finals[(task, a)][s], finals[(task, b)][s]) for s in seeds]
+        diffs, mean, lo, hi = _paired(pairs)
         out.append(
             {
                 "task": task,
@@ -231,8 +234,47 @@ def compare_labels(page: Page, labels: dict[str, str], a: str, b: str) -> list[d
                 "differences": diffs,
                 "mean_difference": mean,
                 "interval95": [lo, hi],
-                "a_mean": sum(finals[(task, a)][s] for s in seeds) / len(seeds),
-                "b_mean": sum(finals[(task, b)][s] for s in seeds) / len(seeds),
+                "a_mean": sum(x["success_rate"] for x, _ in pairs) / len(seeds),
+                "b_mean": sum(y["success_rate"] for _, y in pairs) / len(seeds),
+            }
+        )
+    return out
+
+
+def _paired(pairs: list[tuple[dict, dict]]) -> tuple[list[float], float, float, float]:
+    """Per-seed differences of two evaluation records' success rates, their mean and interval
+    (``paired_interval``: no narrower than the evaluations' own sampling error)."""
+    diffs = [x["success_rate"] - y["success_rate"] for x, y in pairs]
+    errors = [
+        rate_difference_se(x["success_rate"], x["eval_episodes"], y["success_rate"], y["eval_episodes"])
+        for x, y in pairs
+    ]
+    return (diffs, *paired_interval(diffs, errors))
+
+
+def teaching_gains(page: Page, labels: dict[str, str]) -> list[dict]:
+    """Per task and teaching method, the last round's success minus round 0's (BC on the same
+    demonstrations), paired by seed: whether teaching left the policy better than not teaching."""
+    records: dict[tuple[str, str], dict[int, tuple[dict, dict]]] = defaultdict(dict)
+    for c in page.manifest["cells"]:
+        result = page.results.get(c["id"])
+        if result is not None and len(result["rounds"]) > 1:
+            records[(c["task"], labels[c["id"]])][c["seed"]] = (result["rounds"][-1], result["rounds"][0])
+    out = []
+    for (task, label), by_seed in records.items():
+        seeds = sorted(by_seed)
+        pairs = [by_seed[s] for s in seeds]
+        diffs, mean, lo, hi = _paired(pairs)
+        out.append(
+            {
+                "task": task,
+                "label": label,
+                "seeds": seeds,
+                "round_0": sum(first["success_rate"] for _, first in pairs) / len(seeds),
+                "last_round": sum(last["success_rate"] for last, _ in pairs) / len(seeds),
+                "differences": diffs,
+                "mean_difference": mean,
+                "interval95": [lo, hi],
             }
         )
     return out
