@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import tarfile
+import threading
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -330,44 +331,53 @@ def test_a_pack_carries_the_unfinished_cells_and_bases_to_an_archive_that_resume
     assert {p: p.read_bytes() for p in resumed.rglob("*") if p.is_file()} == before
 
 
-def test_the_runner_keeps_a_pack_through_pairs_found_done_and_removes_it_with_new_results(tiny_local, tmp_path):
-    """bench/sweep_by_seed.sh on the tiny sweep, with a checkout and a pinned worktree of their
-    own: a pair that an earlier run finished makes no commit and leaves the pack; the pair that
-    lands new results commits them and the pack's removal together."""
-    toml, finished, _ = tiny_local
-    runner = Path(__file__).resolve().parents[1] / "bench" / "sweep_by_seed.sh"
-    env = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
+GIT_ENV = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
            "GIT_COMMITTER_EMAIL": "t@t", "WORKERS": "1"}
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+
+
+def git(repo: Path, *args: str) -> str:
+    return subprocess.run(["git", "-C", str(repo), *args], env=GIT_ENV, check=True, capture_output=True,
+                          text=True).stdout
+
+
+def runner_repos(finished: Path, tmp_path: Path) -> tuple[Path, Path, Path]:
+    """A checkout and a pinned worktree of their own, each with this interpreter's aia as
+    `make` installs it, and a copy of the finished tiny sweep: (checkout, worktree, sweep)."""
     checkout, worktree, directory = tmp_path / "main", tmp_path / "wt", tmp_path / "sw"
-
-    def git(repo: Path, *args: str) -> str:
-        return subprocess.run(["git", "-C", str(repo), *args], env=env, check=True, capture_output=True,
-                              text=True).stdout
-
     for repo in (checkout, worktree):
         repo.mkdir()
         git(repo, "init", "-q")
-        (repo / ".venv").symlink_to(sys.prefix)  # this interpreter's aia, as `make` installs it
+        (repo / ".venv").symlink_to(sys.prefix)
         (repo / "README.md").write_text("x\n")
         git(repo, "add", "README.md")
         git(repo, "commit", "-q", "-m", "start")
     shutil.copytree(finished, directory, symlinks=True)
+    return checkout, worktree, directory
+
+
+def test_the_runner_keeps_a_pack_through_units_found_done_and_removes_it_with_new_results(tiny_local, tmp_path):
+    """bench/sweep_by_seed.sh on the tiny sweep: a unit that an earlier run finished makes no
+    commit and leaves the pack; the unit that lands new results commits them and the pack's
+    removal together. PRESET@seed runs a seed's tasks as one unit, titled by the seed."""
+    toml, finished, _ = tiny_local
+    checkout, worktree, directory = runner_repos(finished, tmp_path)
     results = checkout / "docs" / "results"
     assert main(["bench", "archive", str(directory), "--out", str(results / "archive"), "--commit", "abc1234"]) == 0
     assert main(["bench", "report", str(results / "archive"), "--out", str(results)]) == 0
     assert main(["bench", "cost", str(results / "archive"), "--json", str(results / "sweep_cost.json")]) == 0
-    (results / "unfinished.tar.gz").write_bytes(b"the pair in progress")
+    (results / "unfinished.tar.gz").write_bytes(b"the unit in progress")
     git(checkout, "add", "docs")
     git(checkout, "commit", "-q", "-m", "results so far, and a pack")
 
-    def run() -> None:
-        done = subprocess.run(["bash", str(runner), str(worktree), str(toml), "0"], cwd=tmp_path,
-                              env={**env, "CHECKOUT": str(checkout), "SWEEP_DIR": str(directory)},
+    def run(presets: str) -> None:
+        done = subprocess.run(["bash", str(BENCH / "sweep_by_seed.sh"), str(worktree), presets, "0"], cwd=tmp_path,
+                              env={**GIT_ENV, "CHECKOUT": str(checkout), "SWEEP_DIR": str(directory)},
                               capture_output=True, text=True, timeout=900)
         assert done.returncode == 0, (done.stderr, (directory / "by_seed.log").read_text())
 
     commits = git(checkout, "rev-list", "--count", "HEAD")
-    run()  # every cell is in the archive: the pair is found done
+    run(str(toml))  # every cell is in the archive: the unit is found done
     assert git(checkout, "rev-list", "--count", "HEAD") == commits
     assert git(checkout, "ls-files", "docs/results/unfinished.tar.gz").strip()
     assert (results / "unfinished.tar.gz").is_file() and not git(checkout, "status", "--porcelain", "--untracked-files=no")
@@ -375,13 +385,54 @@ def test_the_runner_keeps_a_pack_through_pairs_found_done_and_removes_it_with_ne
     git(checkout, "rm", "-q", f"docs/results/archive/cells/{bc.id}/result.json")
     git(checkout, "commit", "-q", "-m", "one result less")
     SweepStore(directory).result_path(bc.id).unlink()
-    run()  # BC's cell runs again: new results, and the pack goes with them
+    run(f"{toml}@seed")  # BC's cell runs again: new results, and the pack goes with them
     sha = git(worktree, "rev-parse", "--short", "HEAD").strip()
-    assert git(checkout, "log", "-1", "--format=%s") == f"results: {toml}, push_button seed 0, at {sha}, with the reports\n"
+    assert git(checkout, "log", "-1", "--format=%s") == f"results: tiny, seed 0, at {sha}, with the reports\n"
     changed = git(checkout, "show", "--name-status", "--format=", "HEAD").splitlines()
     assert "D\tdocs/results/unfinished.tar.gz" in changed
     assert f"A\tdocs/results/archive/cells/{bc.id}/result.json" in changed
     assert not (results / "unfinished.tar.gz").exists() and not git(checkout, "status", "--porcelain", "--untracked-files=no")
+    assert "seed 0: start at" in (directory / "by_seed.log").read_text()
+
+
+def test_the_runner_refuses_a_unit_it_does_not_know(tiny_local, tmp_path):
+    toml, finished, _ = tiny_local
+    checkout, worktree, directory = runner_repos(finished, tmp_path)
+    done = subprocess.run(["bash", str(BENCH / "sweep_by_seed.sh"), str(worktree), f"{toml}@task", "0"],
+                          env={**GIT_ENV, "CHECKOUT": str(checkout), "SWEEP_DIR": str(directory)},
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "the only unit after @ is 'seed'" in done.stderr
+
+
+def test_stopping_a_sweep_commits_what_it_finished_and_packs_the_rest(tiny_local, tmp_path):
+    """bench/stop_sweep.sh: the runner's whole process group stopped; the cells it finished into
+    the archive with the reports, the unfinished one in the pack, in one commit."""
+    toml, finished, _ = tiny_local
+    checkout, worktree, directory = runner_repos(finished, tmp_path)
+    ceil = next(c for c in load_sweep(str(toml)).cells if c.method == "ceil")
+    SweepStore(directory).result_path(ceil.id).unlink()  # started, not finished: its session stays
+    runner = subprocess.Popen(["setsid", "sleep", "600"])  # a runner in a session of its own
+    reaper = threading.Thread(target=runner.wait, daemon=True)  # as its parent shell would
+    reaper.start()
+    (directory / "runner.pid").write_text(f"{runner.pid}\n")
+    done = subprocess.run(["bash", str(BENCH / "stop_sweep.sh"), str(worktree)],
+                          env={**GIT_ENV, "CHECKOUT": str(checkout), "SWEEP_DIR": str(directory)},
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, (done.stderr, (directory / "by_seed.log").read_text())
+    reaper.join(timeout=60)
+    assert runner.returncode == -signal.SIGTERM
+    sha = git(worktree, "rev-parse", "--short", "HEAD").strip()
+    assert git(checkout, "log", "-1", "--format=%s") == (
+        f"results: what the sweep at {sha} finished, and its unfinished cells and bases packed to resume on a fresh disk\n")
+    changed = git(checkout, "show", "--name-status", "--format=", "HEAD").splitlines()
+    bc = next(c for c in load_sweep(str(toml)).cells if c.method == "bc")
+    assert f"A\tdocs/results/archive/cells/{bc.id}/result.json" in changed
+    assert f"A\tdocs/results/archive/cells/{ceil.id}/result.json" not in changed
+    assert "A\tdocs/results/unfinished.tar.gz" in changed and "A\tdocs/results/sweep_cost.json" in changed
+    with tarfile.open(checkout / "docs" / "results" / "unfinished.tar.gz") as tar:
+        carried = json.load(tar.extractfile("carried.json"))
+    assert carried["commit"] == sha and carried["dirs"] == [f"cells/{ceil.id}"]
+    assert not git(checkout, "status", "--porcelain", "--untracked-files=no")
 
 
 def test_runs_that_did_work_drops_only_runs_that_ran_copied_and_failed_nothing():
