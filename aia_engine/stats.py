@@ -32,13 +32,14 @@ def t95(df: int) -> float:
     return T95[max(k for k in T95 if k <= max(df, 1))]
 
 
-def mean_interval(values) -> tuple[float, float, float]:
-    """Mean and 95% t interval of the mean; a single value has a zero-width interval."""
+def mean_interval(values, spread_floor: float = 0.0) -> tuple[float, float, float]:
+    """Mean and 95% t interval of the mean, the values' spread taken as at least
+    ``spread_floor``; a single value has a zero-width interval."""
     v = np.asarray(values, dtype=float)
     mean = float(v.mean())
     if len(v) < 2:
         return mean, mean, mean
-    half = t95(len(v) - 1) * float(v.std(ddof=1)) / math.sqrt(len(v))
+    half = t95(len(v) - 1) * max(float(v.std(ddof=1)), spread_floor) / math.sqrt(len(v))
     return mean, mean - half, mean + half
 
 
@@ -55,13 +56,7 @@ def paired_interval(differences, standard_errors) -> tuple[float, float, float]:
     seeds' own sampling error (root mean square of ``standard_errors``): a few seeds that agree
     by chance (+4 and +4 over 50 episodes each) would otherwise give a zero-width interval and
     a confident verdict. A single seed has a zero-width interval (no verdict is drawn from it)."""
-    d = np.asarray(differences, dtype=float)
-    mean = float(d.mean())
-    if len(d) < 2:
-        return mean, mean, mean
-    floor = math.sqrt(float(np.mean(np.square(standard_errors))))
-    half = t95(len(d) - 1) * max(float(d.std(ddof=1)), floor) / math.sqrt(len(d))
-    return mean, mean - half, mean + half
+    return mean_interval(differences, math.sqrt(float(np.mean(np.square(standard_errors)))))
 
 
 def clipped_interval(values) -> tuple[float, float, float]:

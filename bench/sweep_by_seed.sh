@@ -33,7 +33,8 @@ SEEDS=$3
 [ -x "$WT/.venv/bin/aia" ] || { echo "$0: $WT has no .venv with aia installed (see the usage above)" >&2; exit 2; }
 LIB=$(dirname "$0")/sweep_lib.sh
 [ -f "$LIB" ] || { echo "$0: $LIB is missing: copy bench/sweep_lib.sh beside this script" >&2; exit 2; }
-ARCHIVER=$MAIN/.venv/bin/aia
+# shellcheck source=bench/sweep_lib.sh
+. "$LIB"  # RESULTS, ARCHIVE, PACK, ARCHIVER of this checkout; its functions need DIR, SHA, LOG
 [ -x "$ARCHIVER" ] || { echo "$0: this checkout has no .venv: run \`make .venv/.installed\` first" >&2; exit 2; }
 if [ -n "$(git -C "$WT" status --porcelain --untracked-files=no)" ]; then
   echo "$0: $WT has uncommitted changes: a sweep runs only committed code" >&2
@@ -54,8 +55,6 @@ done
 SHA=$(git -C "$WT" rev-parse --short HEAD)
 DIR=${SWEEP_DIR:-$MAIN/../sweeps/run}
 LOG=$DIR/by_seed.log
-# shellcheck source=bench/sweep_lib.sh
-. "$LIB"
 export AIA_CACHE_DIR=${AIA_CACHE_DIR:-$DIR/cache}
 mkdir -p "$DIR" "$ARCHIVE"
 echo $$ > "$DIR/runner.pid"  # for bench/stop_sweep.sh

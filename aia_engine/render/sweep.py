@@ -134,9 +134,9 @@ def _comparison(comparisons: list[dict]) -> list[str]:
 def _gains_table(data: dict) -> list[str]:
     """Whether teaching beat not teaching: an operator's first question, which a success table
     answers only by comparing columns by eye."""
-    place = {t: i for i, t in enumerate(data["tasks"])}, {m: i for i, m in enumerate(data["labels"])}
+    tasks, labels = data["tasks"], data["labels"]
     rows = []
-    for g in sorted(data["teaching_gains"], key=lambda g: (place[0][g["task"]], place[1][g["label"]])):
+    for g in sorted(data["teaching_gains"], key=lambda g: (tasks.index(g["task"]), labels.index(g["label"]))):
         n, (lo, hi) = len(g["seeds"]), g["interval95"]
         if n > 1 and lo > 0:
             verdict = "better than not teaching"
