@@ -43,12 +43,22 @@ def mean_interval(values, spread_floor: float = 0.0) -> tuple[float, float, floa
     return mean, mean - half, mean + half
 
 
+def rate_se(rate: float, n: int) -> float:
+    """Standard error of one run's success rate over ``n`` episodes, with one success and one
+    failure added (Agresti-Caffo), so a rate of 0% or 100% still has an error."""
+    p = (rate * n + 1) / (n + 2)
+    return math.sqrt(p * (1 - p) / (n + 2))
+
+
 def rate_difference_se(a: float, n_a: int, b: float, n_b: int) -> float:
     """Standard error of one run's difference of two success rates ``a - b`` over ``n_a`` and
-    ``n_b`` episodes, with one success and one failure added to each (Agresti-Caffo), so a rate
-    of 0% or 100% still has an error."""
-    pa, pb = (a * n_a + 1) / (n_a + 2), (b * n_b + 1) / (n_b + 2)
-    return math.sqrt(pa * (1 - pa) / (n_a + 2) + pb * (1 - pb) / (n_b + 2))
+    ``n_b`` episodes (``rate_se`` of each)."""
+    return math.hypot(rate_se(a, n_a), rate_se(b, n_b))
+
+
+def _rms(values) -> float:
+    values = list(values)
+    return math.sqrt(float(np.mean(np.square(values)))) if values else 0.0
 
 
 def paired_interval(differences, standard_errors) -> tuple[float, float, float]:
@@ -56,11 +66,14 @@ def paired_interval(differences, standard_errors) -> tuple[float, float, float]:
     seeds' own sampling error (root mean square of ``standard_errors``): a few seeds that agree
     by chance (+4 and +4 over 50 episodes each) would otherwise give a zero-width interval and
     a confident verdict. A single seed has a zero-width interval (no verdict is drawn from it)."""
-    return mean_interval(differences, math.sqrt(float(np.mean(np.square(standard_errors)))))
+    return mean_interval(differences, _rms(standard_errors))
 
 
-def clipped_interval(values) -> tuple[float, float, float]:
+def clipped_interval(values, episodes=()) -> tuple[float, float, float]:
     """``mean_interval`` of rates, the interval kept within 0..1 (a t interval over few seeds
-    easily runs past both ends)."""
-    mean, lo, hi = mean_interval(values)
+    easily runs past both ends). Given each seed's evaluation ``episodes``, the spread is at
+    least the seeds' own sampling error (root mean square of ``rate_se``), so seeds that agree
+    by chance (2% and 2%) do not read as a zero-width interval."""
+    floor = _rms(rate_se(v, n) for v, n in zip(values, episodes, strict=True)) if episodes else 0.0
+    mean, lo, hi = mean_interval(values, floor)
     return mean, max(0.0, lo), min(1.0, hi)

@@ -5,7 +5,14 @@ import pytest
 from aia_engine import limits
 from aia_engine.data.seeds import eval_seed
 from aia_engine.policy.evaluate import SeedClashError, evaluate, worker_count
-from aia_engine.stats import mean_interval, paired_interval, rate_difference_se, wilson_interval
+from aia_engine.stats import (
+    clipped_interval,
+    mean_interval,
+    paired_interval,
+    rate_difference_se,
+    rate_se,
+    wilson_interval,
+)
 
 
 def test_oracle_as_policy_reaches_every_stage():
@@ -56,6 +63,21 @@ def test_paired_interval_is_no_narrower_than_the_seeds_sampling_error():
     assert paired_interval([0.1, 0.3], [0.01, 0.03]) == pytest.approx(mean_interval([0.1, 0.3]))
     # One seed: no interval to draw a verdict from.
     assert paired_interval([0.2], [0.05]) == (0.2, 0.2, 0.2)
+
+
+def test_a_rate_over_seeds_that_agree_by_chance_keeps_its_sampling_error():
+    # 1 of 48 at both seeds: (1 + 1) / 50 = 0.04 with one success and one failure added.
+    se = (0.04 * 0.96 / 50) ** 0.5
+    assert rate_se(1 / 48, 48) == pytest.approx(se)
+    mean, lo, hi = clipped_interval([1 / 48, 1 / 48], [48, 48])
+    assert mean == pytest.approx(1 / 48) and lo == 0.0  # clipped at 0
+    assert hi == pytest.approx(1 / 48 + 12.706 * se / 2**0.5)
+    # Without episode counts, and where seeds spread more than their errors: the plain interval.
+    assert clipped_interval([1 / 48, 1 / 48]) == pytest.approx((1 / 48,) * 3)
+    assert clipped_interval([0.5, 0.7, 0.6], [50, 50, 50]) == pytest.approx(
+        (0.6, 0.6 - 4.303 * 0.1 / 3**0.5, 0.6 + 4.303 * 0.1 / 3**0.5))
+    with pytest.raises(ValueError):
+        clipped_interval([0.2, 0.4], [50])
 
 
 def test_workers_never_exceed_the_episodes_nor_the_bound():

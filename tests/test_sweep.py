@@ -627,6 +627,10 @@ def test_report_means_intervals_and_verdicts_are_exact(tmp_path):
     assert aia["mean"] == pytest.approx(0.7)
     assert aia["interval95"] == pytest.approx([0.7 - 4.303 * 0.2 / 3**0.5, 1.0])  # clipped above at 1
     assert aia["stage_means"] == pytest.approx([1.0, 0.85, 0.7])
+    # The first stage is 100% at every seed: its interval keeps the seeds' sampling error over
+    # 50 episodes (51 of 52 with one success and one failure added), clipped above at 1.
+    se = (51 / 52 * (1 / 52) / 52) ** 0.5
+    assert aia["stage_intervals"][0] == pytest.approx([1.0 - 4.303 * se / 3**0.5, 1.0])
     assert rows[("push_button", "ceil", 1)]["mean"] == pytest.approx(0.3)  # halfway from BC, per seed
     assert data["columns"] == [["bc-20", 0], ["ceil", 2], ["aia", 2]]
     assert data["cells"] == {"total": 19, "preset_total": None, "finished": 18, "missing": ["push_button/eva/s0"]}

@@ -26,7 +26,7 @@ from aia_engine.teach.methods import methods, round0_method
 def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:
     """Rows per (task, method, round), one value per seed: sessions of one seed that share
     round 0 (as a sweep's cells do) count it once."""
-    cells: dict[tuple[str, str, int], dict[int, float]] = defaultdict(dict)
+    cells: dict[tuple[str, str, int], dict[int, tuple[float, int]]] = defaultdict(dict)
     meta: dict[tuple[str, str, int], tuple[str, int, bool]] = {}
     for path in sessions:
         summary = summarise_session(path)
@@ -38,13 +38,13 @@ def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:
             is_bc = r["round"] == 0 and _round0_is_bc(method)
             label = f"bc-{s['initial_demos']}" if is_bc else method
             key = (task, label, r["round"])
-            cells[key].setdefault(s["seed"], r["success_rate"])
+            cells[key].setdefault(s["seed"], (r["success_rate"], r["eval_episodes"]))
             base_method = "bc" if is_bc else method
             meta[key] = (base_method, s["initial_demos"], r["round"] == s["rounds"])
     rows = []
     for (task, method, round_), by_seed in sorted(cells.items()):
-        values = [by_seed[seed] for seed in sorted(by_seed)]
-        mean, lo, hi = clipped_interval(values)
+        values = [by_seed[seed][0] for seed in sorted(by_seed)]
+        mean, lo, hi = clipped_interval(values, [by_seed[seed][1] for seed in sorted(by_seed)])
         base_method, demos, final = meta[(task, method, round_)]
         rows.append({"task": task, "method": method, "round": round_, "seeds": len(values),
                      "success_rates": values, "mean": mean, "interval95": [lo, hi],

@@ -117,9 +117,10 @@ def aggregate(page: Page, paper: dict | None) -> dict:
         method, demos = meta[(task, label)]
         entries.sort(key=lambda e: e[0])
         rates = [r["success_rate"] for _, r in entries]
-        mean, lo, hi = clipped_interval(rates)
+        episodes = [r["eval_episodes"] for _, r in entries]
+        mean, lo, hi = clipped_interval(rates, episodes)
         stage_stats = [
-            clipped_interval(list(v)) for v in zip(*(r["stage_rates"] for _, r in entries))
+            clipped_interval(list(v), episodes) for v in zip(*(r["stage_rates"] for _, r in entries))
         ]
         is_final = round_ == final[(task, label)]
         rows.append(
