@@ -5,9 +5,10 @@ aia_engine.render.sweep and aia_engine.render.charts).
 The unit of replication is the seed: each seed is a whole teaching run (its own
 demonstrations, teaching episodes and evaluation scenes) and gives one success rate per round,
 over that round's evaluation episodes. A table cell is the mean of those rates over seeds with
-the 95% Student-t interval of the mean (clipped to 0-100%; one seed gives no interval). AIA
-against CEIL is the paired difference over the seeds both have, with its t interval (its spread
-no smaller than the seeds' own sampling error over their evaluation episodes); what teaching
+the 95% Student-t interval of the mean (its spread no smaller than the seeds' own sampling
+error over their evaluation episodes, clipped to 0-100%; one seed gives no interval). AIA
+against CEIL is the paired difference over the seeds both have, with its t interval (floored
+the same way, by the error of a difference of two rates); what teaching
 added is each teaching method's last round minus its round 0, paired the same way.
 """
 
@@ -29,7 +30,8 @@ from aia_engine.stats import clipped_interval, paired_interval, rate_difference_
 
 STATISTIC = (
     "mean over seeds of each seed's success rate over its evaluation episodes; 95% Student-t "
-    "interval of that mean over seeds, clipped to 0-100%"
+    "interval of that mean over seeds, its spread at least the seeds' own sampling error over "
+    "their evaluation episodes, clipped to 0-100%"
 )
 
 
