@@ -40,7 +40,8 @@ from aia_engine.data.safe_paths import (
 )
 from aia_engine.data.session import (
     DESCRIPTION, JOURNAL, MAX_KEPT_EVAL_EPISODES, WORK_DIRS, WRITTEN_UNDER_LOCK, Session, SessionError,
-    SpecError, UnfinishedCreationError, kept_eval_file, training_state_file, unfinished_creation, work_file,
+    SpecError, UnfinishedCreationError, kept_eval_file, partial_eval_file, training_state_file, unfinished_creation,
+    work_file,
 )
 from aia_engine.errors import AiaError
 
@@ -324,6 +325,9 @@ def _check_orphans(exam: Examination) -> None:
     named = _work_files(exam.lines)
     if not any(e is not None and e["event"] == "trained" and e["round"] == 0 for e in exam.lines):
         named.add(training_state_file(0))  # a stopped pre-training's state, which `aia resume` takes up
+    trained = {e["round"] for e in exam.lines if e is not None and e["event"] == "trained"}
+    evaluated = {e["round"] for e in exam.lines if e is not None and e["event"] == "evaluated"}
+    named.update(partial_eval_file(r) for r in trained - evaluated)  # a stopped evaluation's outcomes so far
     candidates = [(f.name, f) for f in sorted(exam.session.iterdir()) if TMP_MARK in f.name]
     for directory in WORK_DIRS:
         folder = exam.session / directory

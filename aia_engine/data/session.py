@@ -9,7 +9,8 @@
                        waits to go on (aia_engine.policy.resume)
       evals/           round_NN.json (evaluation of that round's checkpoint); round_NN/episode_NNNNN.npz
                        (the first few episodes of that evaluation, kept for review at a reduced
-                       frame rate: docs/format.md)
+                       frame rate: docs/format.md); round_NN.partial.json while an evaluation
+                       stopped part-way waits to go on (aia_engine.data.partial_evaluation)
       lock             present while a process writes the session (flock()ed by it)
       quarantine/      what `aia doctor --repair` moved aside (it never deletes)
 
@@ -271,6 +272,12 @@ def eval_file(round_: int) -> str:
     return f"evals/round_{round_:02d}.json"
 
 
+def partial_eval_file(round_: int) -> str:
+    """The outcomes so far of an evaluation of that round's checkpoint stopped part-way
+    (aia_engine.data.partial_evaluation); gone once the evaluation is journaled."""
+    return f"evals/round_{round_:02d}.partial.json"
+
+
 def kept_eval_dir(round_: int) -> str:
     return f"evals/round_{round_:02d}"
 
@@ -333,6 +340,9 @@ class Session:
 
     def eval_path(self, round_: int) -> Path:
         return self.path / eval_file(round_)
+
+    def partial_eval_path(self, round_: int) -> Path:
+        return self.path / partial_eval_file(round_)
 
     def kept_eval_path(self, round_: int, index: int) -> Path:
         return self.path / kept_eval_file(round_, index)

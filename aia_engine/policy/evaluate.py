@@ -208,10 +208,13 @@ def evaluate(
     keep: int = 0,
     keep_every: int = 1,
     only: Sequence[int] | None = None,
+    record: Callable[[int, EpisodeOutcome, Episode | None, float], None] | None = None,
 ) -> EvalReport:
     """Evaluate ``checkpoint`` (``None``: the oracle) on ``episodes`` held-out seeds, keeping the
     first ``keep`` of them for review (every ``keep_every``-th step). ``only`` runs just those
-    episodes of the evaluation (by index; the report then holds their outcomes alone)."""
+    episodes of the evaluation (by index; the report then holds their outcomes alone).
+    ``record(index, outcome, kept episode or None, seconds since the last)`` sees each episode
+    as it is gathered, before ``progress``: a caller keeps what a stop would otherwise lose."""
     if not 1 <= episodes <= limits.MAX_EVAL_EPISODES:
         raise ValueError(f"episodes must be from 1 to {limits.MAX_EVAL_EPISODES}, got {episodes}")
     if not 0 <= keep <= episodes:
@@ -229,12 +232,17 @@ def evaluate(
     jobs = [(i, seeds[i], i < keep) for i in indices]
     workers = worker_count(workers, len(jobs))
     ck = str(checkpoint) if checkpoint is not None else None
-    start = time.perf_counter()
+    start = last = time.perf_counter()
     outcomes: list[EpisodeOutcome] = []
     kept: list[Episode] = []
 
     def gather(result: tuple[EpisodeOutcome, Episode | None]) -> None:
+        nonlocal last
         outcome, episode = result
+        if record:
+            now = time.perf_counter()
+            record(jobs[len(outcomes)][0], outcome, episode, now - last)
+            last = now
         outcomes.append(outcome)
         if episode is not None:
             kept.append(episode)

@@ -19,24 +19,26 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from aia_engine.data.atomic import write_bytes_atomic
 from aia_engine.data.episode import EpisodeFileError, load_episode, save_episode
+from aia_engine.data.partial_evaluation import PartialEvaluation, checkpoint_digest, load_partial
 from aia_engine.data.lock import SessionLock
-from aia_engine.data.seeds import teach_seed
+from aia_engine.data.seeds import eval_seed, teach_seed
 from aia_engine.data.safe_paths import make_directories_inside
 from aia_engine.data.session import KEPT_EVAL_EPISODES, KEPT_EVAL_EVERY, Session
 from aia_engine.policy import cache as work_cache
 from aia_engine.policy.actor import PolicyActor
 from aia_engine.policy.checkpoint import CheckpointError, clone_policy, load_checkpoint, save_checkpoint
 from aia_engine.policy.config import TrainConfig
-from aia_engine.policy.evaluate import evaluate
+from aia_engine.policy.evaluate import EpisodeOutcome, EvalReport, evaluate
 from aia_engine.policy.fit import fit_policy
 from aia_engine.policy.resume import Resume
 from aia_engine.tasks.env import TaskEnv
+from aia_engine.tasks.registry import task_class
 from aia_engine.teach.demos import record_oracle_episode
 from aia_engine.teach.methods import method as method_named
 from aia_engine.teach.processing import FeedbackCounts, build_training_set, pretraining_set
@@ -340,7 +342,8 @@ def _finetune(
 def _evaluate(session: Session, round_: int, progress: Progress, resources: Resources) -> None:
     """Evaluate a round's checkpoint, keeping its first episodes for review; round 0's (the same
     policy in every session of the same demonstrations and settings) is taken from the cache,
-    kept episodes too, when it was evaluated before."""
+    kept episodes too, when it was evaluated before. An evaluation stopped part-way goes on
+    from its next episode (aia_engine.data.partial_evaluation)."""
     spec = session.spec
     checkpoint = session.checkpoint_path(round_)
     policy = load_checkpoint(checkpoint)
@@ -350,7 +353,14 @@ def _evaluate(session: Session, round_: int, progress: Progress, resources: Reso
         determinants = work_cache.evaluation_determinants(policy, spec.task, spec.eval_episodes, spec.seed)
         if _cached_evaluation(session, cache, determinants, keep, policy, progress):
             return
-    done = [0]
+    stage_names = list(task_class(spec.task).stage_names)
+    partial = _partial_evaluation(session, round_, keep, len(stage_names), progress)
+    done = [partial.done]
+
+    def keep_outcome(index: int, outcome: EpisodeOutcome, episode, seconds: float) -> None:
+        if episode is not None:  # its file first: an outcome on record has its kept episode on disk
+            _save_kept(session, round_, [episode], determinants)
+        partial.add(asdict(outcome), seconds)
 
     def tick(_):
         done[0] += 1
@@ -358,12 +368,19 @@ def _evaluate(session: Session, round_: int, progress: Progress, resources: Reso
 
     progress.message(f"round {round_}: evaluating on {spec.eval_episodes} held-out episodes")
     progress.phase("evaluating", round_, spec.eval_episodes)
-    report = evaluate(
-        spec.task, checkpoint, spec.eval_episodes, seed=spec.seed,
-        workers=resources.eval_workers or spec.eval_workers,
-        exclude_seeds=policy.training_seeds, progress=tick, keep=keep, keep_every=KEPT_EVAL_EVERY,
-    )
-    _save_kept(session, round_, report.kept, determinants)
+    if partial.done:
+        progress.message(f"round {round_}: evaluation goes on from episode {partial.done + 1} of "
+                         f"{spec.eval_episodes} (the first {partial.done} were evaluated before it stopped)")
+        progress.eval_episode(round_, partial.done)
+    workers = resources.eval_workers or spec.eval_workers
+    if partial.done < spec.eval_episodes:
+        workers = evaluate(
+            spec.task, checkpoint, spec.eval_episodes, seed=spec.seed, workers=workers,
+            exclude_seeds=policy.training_seeds, progress=tick, keep=keep, keep_every=KEPT_EVAL_EVERY,
+            only=range(partial.done, spec.eval_episodes), record=keep_outcome,
+        ).workers
+    report = EvalReport(spec.task, stage_names, [EpisodeOutcome(**o) for o in partial.outcomes],
+                        partial.seconds, workers)
     record = report.as_dict()
     path = session.eval_path(round_)
     data = (json.dumps(record, indent=2) + "\n").encode()
@@ -373,12 +390,35 @@ def _evaluate(session: Session, round_: int, progress: Progress, resources: Reso
         key = work_cache.digest(determinants)
         cache.put(key, data, "json", {"session": session.path.name}, determinants)
         cached = {"from_cache": False, "cache_key": key}
+    partial.remove()
     summary = {k: record[k] for k in ("success_rate", "interval95", "stage_rates", "mean_length", "seconds")}
     session.journal.append(
         "evaluated", round=round_, file=str(path.relative_to(session.path)), **summary, **cached,
-        kept_episodes=len(report.kept),
+        kept_episodes=keep,
     )
     progress.round_done(round_, summary)
+
+
+def _partial_evaluation(session: Session, round_: int, keep: int, stage_count: int,
+                        progress: Progress) -> PartialEvaluation:
+    """What an evaluation of this round's checkpoint did before it stopped, if anything, with
+    the kept episodes it names still on disk; else an empty start."""
+    spec = session.spec
+    identity = {"checkpoint_sha256": checkpoint_digest(session.checkpoint_path(round_)), "task": spec.task,
+                "episodes": spec.eval_episodes, "seed": spec.seed, "keep": keep, "keep_every": KEPT_EVAL_EVERY}
+    seeds = [eval_seed(spec.seed, i) for i in range(spec.eval_episodes)]
+    path = session.partial_eval_path(round_)
+    partial, problem = load_partial(path, identity, seeds, stage_count)
+    for index in range(min(keep, partial.done)):
+        try:
+            load_episode(session.kept_eval_path(round_, index))
+        except EpisodeFileError as exc:
+            partial, problem = PartialEvaluation(path, identity, stage_count), exc.problem
+            break
+    if problem:
+        progress.message(f"round {round_}: ignored what a stopped evaluation left: {problem}; "
+                         "evaluating from the first episode")
+    return partial
 
 
 def _save_kept(session: Session, round_: int, episodes: list, determinants: dict | None) -> None:
@@ -431,6 +471,7 @@ def _cached_evaluation(
         f"evaluated by session {found.entry.meta.get('session', '?')})"
     )
     summary["seconds"] = round(time.perf_counter() - t0, 2)  # this session's time; the record keeps the original
+    session.partial_eval_path(0).unlink(missing_ok=True)  # what a stopped evaluation left is not needed now
     session.journal.append(
         "evaluated", round=0, file=str(path.relative_to(session.path)), **summary, from_cache=True, cache_key=key,
         evaluated_seconds=record["seconds"], kept_episodes=len(outcomes),
