@@ -102,6 +102,18 @@ def _figure(row: dict | None) -> str:
     return f"{percent(row['mean'])}{spread}{paper}"
 
 
+def _clear_sign(n: int, lo: float, hi: float) -> int:
+    """+1 or -1 where a paired interval over more than one seed excludes zero above or below
+    it, else 0: the one rule behind every verdict of a report."""
+    if n > 1 and lo > 0:
+        return 1
+    return -1 if n > 1 and hi < 0 else 0
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed{'s' if n > 1 else ''}"
+
+
 def _comparison(comparisons: list[dict]) -> list[str]:
     lines = [
         "## AIA against CEIL",
@@ -116,17 +128,13 @@ def _comparison(comparisons: list[dict]) -> list[str]:
         n = len(c["seeds"])
         by_seed = ", ".join(points(d) for d in c["differences"])
         spread = f" (95% interval {points(lo)} to {points(hi)}; by seed {by_seed})" if n > 1 else ""
-        if n > 1 and lo > 0:
-            verdict = "AIA is better than CEIL here"
-        elif n > 1 and hi < 0:
-            verdict = "AIA is worse than CEIL here"
-        elif diff > 0:
-            verdict = f"AIA is ahead, but not clearly at {n} seed{'s' if n > 1 else ''}"
-        else:
-            verdict = "AIA does not beat CEIL here"
+        verdict = {1: "AIA is better than CEIL here", -1: "AIA is worse than CEIL here"}.get(
+            _clear_sign(n, lo, hi),
+            f"AIA is ahead, but not clearly at {_seeds(n)}" if diff > 0 else "AIA does not beat CEIL here",
+        )
         lines.append(
             f"- {escape(c['task'])}: AIA {percent(c['a_mean'])}, CEIL {percent(c['b_mean'])}: "
-            f"{points(diff)}{spread} over {n} seed{'s' if n > 1 else ''}; {verdict}."
+            f"{points(diff)}{spread} over {_seeds(n)}; {verdict}."
         )
     return lines + [""]
 
@@ -138,12 +146,9 @@ def _gains_table(data: dict) -> list[str]:
     rows = []
     for g in sorted(data["teaching_gains"], key=lambda g: (tasks.index(g["task"]), labels.index(g["label"]))):
         n, (lo, hi) = len(g["seeds"]), g["interval95"]
-        if n > 1 and lo > 0:
-            verdict = "better than not teaching"
-        elif n > 1 and hi < 0:
-            verdict = "worse than not teaching"
-        else:
-            verdict = f"no difference to tell at {n} seed{'s' if n > 1 else ''}"
+        verdict = {1: "better than not teaching", -1: "worse than not teaching"}.get(
+            _clear_sign(n, lo, hi), f"no difference to tell at {_seeds(n)}"
+        )
         rows.append([
             g["task"], g["label"], percent(g["round_0"]), percent(g["last_round"]),
             points(g["mean_difference"]), ", ".join(points(d) for d in g["differences"]),
