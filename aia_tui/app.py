@@ -18,6 +18,7 @@ from textual.app import App
 from textual.binding import Binding
 from textual.geometry import Size
 from textual.screen import ModalScreen
+from textual.theme import ThemeProvider
 
 from aia_engine.data.locations import sessions_dir as default_sessions_dir
 from aia_engine.errors import AiaError
@@ -28,6 +29,7 @@ from aia_tui.components.camera import FrameCanvas
 from aia_tui.components.dialogs import EngineDiedScreen, QuitScreen, TooSmallScreen
 from aia_tui.components.fills_terminal import BlankScreen
 from aia_tui.components.help import HelpScreen, KeysProvider, key_actions
+from aia_tui.components.palette import Palette
 from aia_tui.components.review import ReviewScreen
 from aia_tui.components.start import StartScreen
 from aia_tui.components.teach import TeachScreen
@@ -133,6 +135,13 @@ class AiaApp(App[int]):
 
     def get_default_screen(self) -> BlankScreen:
         return BlankScreen(id="_default")  # Textual's own, but dropping stale resizes as ours do
+
+    def action_command_palette(self) -> None:
+        if self.use_command_palette and not Palette.is_open(self):  # as Textual's, with our palette
+            self.push_screen(Palette(id="--command-palette"))
+
+    def search_themes(self) -> None:
+        self.push_screen(Palette(providers=[ThemeProvider], placeholder="Search for themes…"))
 
     def on_mount(self) -> None:
         for problem in self.theme_problems:

@@ -32,6 +32,7 @@ from aia_tui.components.dialogs import EngineDiedScreen, QuitScreen, TooSmallScr
 from aia_tui.components.export import ExportScreen
 from aia_tui.components.fields import CountField, count_in_range
 from aia_tui.components.fills_terminal import FillsTerminal
+from aia_tui.components.palette import Palette
 from aia_tui.components.review import PlaybackPane, ReviewScreen
 from aia_tui.components.start import StartScreen
 from aia_tui.components.tables import fit_tail, fit_widths
@@ -261,6 +262,28 @@ async def test_a_resize_the_terminal_has_outgrown_leaves_every_screen_as_it_is(r
         await pilot.resize_terminal(120, 40)  # and a Resize of the terminal's own size is followed
         await until(pilot, lambda: app.screen.outer_size == Size(120, 40))
         assert_laid_out(app.screen)
+
+
+@sync
+async def test_the_command_palette_and_its_theme_list_drop_stale_resizes_too(root, tmp_path):
+    app = make_app(root, tmp_path)
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: isinstance(app.screen, StartScreen))
+        await pilot.press("ctrl+p")
+        await until(pilot, lambda: isinstance(app.screen, Palette))
+        palettes = [app.screen]
+        app.screen.dismiss()
+        await until(pilot, lambda: isinstance(app.screen, StartScreen))
+        app.search_themes()  # the palette's "Change theme" command
+        await until(pilot, lambda: isinstance(app.screen, Palette))
+        palettes.append(app.screen)
+        handled: list[Screen] = []
+        app.screen.post_message(events.Resize(Size(60, 18), Size(60, 18)))
+        app.screen.call_later(handled.append, app.screen)
+        await until(pilot, lambda: handled)
+        assert app.screen.outer_size == Size(100, 30) and palettes[0] is not palettes[1]
+        await pilot.resize_terminal(120, 40)
+        await until(pilot, lambda: app.screen.outer_size == Size(120, 40))
 
 
 def test_every_screen_of_the_app_drops_stale_resizes():
