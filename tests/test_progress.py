@@ -1,6 +1,7 @@
 """What a front end is told about a session's progress: counts, totals and ETAs that move, a
 mark the engine cannot record refused aloud, and `aia run` / `aia sessions` saying what is so."""
 
+import json
 import os
 
 import pytest
@@ -155,6 +156,16 @@ def test_session_stage_names_the_first_part_not_done(events, stage):
     assert session_stage(spec, _state(*events)) == stage
 
 
+def test_session_stage_counts_the_episodes_a_stopped_evaluation_has_run():
+    spec = SessionSpec(task="push_button", method="ceil", rounds=2, episodes_per_round=1, initial_demos=2,
+                       eval_episodes=50)
+    so_far = {0: 12, 2: 23}.get
+    assert session_stage(spec, _state(EVENTS["demos"], EVENTS["round0"][:1]), lambda r: so_far(r, 0)) == \
+        "round 0 evaluation 12/50"
+    stopped = _state(EVENTS["demos"], EVENTS["round0"], _round(1), _round(2, evaluated=False))
+    assert session_stage(spec, stopped, lambda r: so_far(r, 0)) == "round 2 evaluation 23/50"
+
+
 def test_aia_sessions_says_round_2_evaluation_for_a_session_stopped_there(tmp_path, capsys):
     spec = SessionSpec(task="push_button", method="ceil", rounds=2, episodes_per_round=1, initial_demos=2)
     session = Session.create(tmp_path / "s", spec, method("ceil").as_dict(), profile("typical").as_dict())
@@ -162,4 +173,14 @@ def test_aia_sessions_says_round_2_evaluation_for_a_session_stopped_there(tmp_pa
         session.journal.append(**event)
     assert main(["sessions", "--sessions-dir", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "round 2 evaluation" in out and "round 3" not in out
+    assert "round 2 evaluation" in out and "round 3" not in out and "/50" not in out
+    # A stopped evaluation's outcomes so far (aia_engine.data.partial_evaluation) are counted.
+    partial = {"format": "aia-partial-evaluation/1", "evaluation": {}, "seconds": 9.0,
+               "outcomes": [{"seed": 1, "success": True, "length": 9, "stages": [True]}] * 7}
+    session.partial_eval_path(2).write_text(json.dumps(partial))
+    assert main(["sessions", "--sessions-dir", str(tmp_path)]) == 0
+    assert f"round 2 evaluation 7/{spec.eval_episodes}" in capsys.readouterr().out
+    session.partial_eval_path(2).write_text("not json")
+    assert main(["sessions", "--sessions-dir", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "round 2 evaluation" in out and f"/{spec.eval_episodes}" not in out

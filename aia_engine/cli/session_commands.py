@@ -5,6 +5,7 @@ exports not the simulator either."""
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 
 from rich import box
 from rich.table import Table
@@ -13,6 +14,7 @@ from aia_engine.cli.common import console, literal
 from aia_engine.data.dataset_export import DATASET_FORMATS, dataset_export_command
 from aia_engine.data.export import export_command
 from aia_engine.data.locations import sessions_dir
+from aia_engine.data.partial_evaluation import episodes_so_far
 from aia_engine.data.session import Session, SessionError, UnfinishedCreationError
 from aia_engine.errors import AiaError
 from aia_engine.teach.methods import UnknownMethodError, method, methods
@@ -61,15 +63,17 @@ def cmd_sessions(args: argparse.Namespace) -> int:
         table.add_row(
             literal(path.name), literal(spec.task), literal(spec.method), literal(spec.teacher),
             f"{len([r for r in state.evaluated if r > 0])}/{spec.rounds}",
-            f"{best:.0%}" if best is not None else "-", session_stage(spec, state),
+            f"{best:.0%}" if best is not None else "-",
+            session_stage(spec, state, lambda r: episodes_so_far(session.partial_eval_path(r))),
         )
     console.print(table)
     return 0
 
 
-def session_stage(spec, state) -> str:
+def session_stage(spec, state, evaluated_so_far: Callable[[int], int] = lambda round_: 0) -> str:
     """Where a session stands, from its journal: ``finished``, or the first part not yet done
-    (a session stopped in round 2's evaluation is there, whatever it trained)."""
+    (a session stopped in round 2's evaluation is there, whatever it trained), with the episodes
+    a stopped evaluation of that round has run (``evaluated_so_far``)."""
     if state.finished:
         return "finished"
     if len(state.demos) < spec.initial_demos:
@@ -77,7 +81,7 @@ def session_stage(spec, state) -> str:
     if 0 not in state.trained:
         return "pre-training"
     if 0 not in state.evaluated:
-        return "round 0 evaluation"
+        return _evaluation(0, spec, evaluated_so_far)
     try:
         rounds = spec.rounds if method(spec.method).protocol != "none" else 0
     except UnknownMethodError:
@@ -89,8 +93,13 @@ def session_stage(spec, state) -> str:
         if r not in state.trained:
             return f"round {r} retraining"
         if r not in state.evaluated:
-            return f"round {r} evaluation"
+            return _evaluation(r, spec, evaluated_so_far)
     return "all rounds done, not closed (resume to finish)"
+
+
+def _evaluation(round_: int, spec, evaluated_so_far: Callable[[int], int]) -> str:
+    done = evaluated_so_far(round_)
+    return f"round {round_} evaluation" + (f" {done}/{spec.eval_episodes}" if done else "")
 
 
 def cmd_export(args: argparse.Namespace) -> int:

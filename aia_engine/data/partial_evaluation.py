@@ -57,6 +57,17 @@ class PartialEvaluation:
         self.path.unlink(missing_ok=True)
 
 
+def episodes_so_far(path: Path) -> int:
+    """How many episodes the partial evaluation at ``path`` holds, for a listing (0 where there is
+    none or it does not read as one); not checked against a checkpoint, as ``load_partial`` is."""
+    try:
+        data = json.loads(read_regular(path))
+    except (OSError, NotRegularFileError, UnicodeDecodeError, json.JSONDecodeError):
+        return 0
+    ok = isinstance(data, dict) and data.get("format") == FORMAT and isinstance(data.get("outcomes"), list)
+    return len(data["outcomes"]) if ok else 0
+
+
 def load_partial(path: Path, identity: dict, seeds: list[int], stage_count: int) -> tuple[PartialEvaluation, str | None]:
     """The partial evaluation at ``path`` if it is one of this evaluation (``identity``, whose
     episode ``i`` runs on ``seeds[i]``), else an empty one and why the file was ignored (None
