@@ -43,8 +43,9 @@ def compare_sessions(sessions: list[Path], paper: dict | None) -> dict:
             meta[key] = (base_method, s["initial_demos"], r["round"] == s["rounds"])
     rows = []
     for (task, method, round_), by_seed in sorted(cells.items()):
-        values = [by_seed[seed][0] for seed in sorted(by_seed)]
-        mean, lo, hi = clipped_interval(values, [by_seed[seed][1] for seed in sorted(by_seed)])
+        values, episodes = zip(*(by_seed[seed] for seed in sorted(by_seed)))
+        values = list(values)
+        mean, lo, hi = clipped_interval(values, episodes)
         base_method, demos, final = meta[(task, method, round_)]
         rows.append({"task": task, "method": method, "round": round_, "seeds": len(values),
                      "success_rates": values, "mean": mean, "interval95": [lo, hi],

@@ -323,10 +323,10 @@ def _rewind_advice(exam: Examination, i: int, what: str, move: bool = False) -> 
 def _check_orphans(exam: Examination) -> None:
     """Files in the work folders that no event names, and unfinished writes beside the journal."""
     named = _work_files(exam.lines)
-    if not any(e is not None and e["event"] == "trained" and e["round"] == 0 for e in exam.lines):
-        named.add(training_state_file(0))  # a stopped pre-training's state, which `aia resume` takes up
     trained = {e["round"] for e in exam.lines if e is not None and e["event"] == "trained"}
     evaluated = {e["round"] for e in exam.lines if e is not None and e["event"] == "evaluated"}
+    if 0 not in trained:
+        named.add(training_state_file(0))  # a stopped pre-training's state, which `aia resume` takes up
     named.update(partial_eval_file(r) for r in trained - evaluated)  # a stopped evaluation's outcomes so far
     candidates = [(f.name, f) for f in sorted(exam.session.iterdir()) if TMP_MARK in f.name]
     for directory in WORK_DIRS:
