@@ -712,17 +712,31 @@ def test_labels_name_what_varies_within_a_method():
 
 
 def test_a_report_says_when_a_run_covered_only_part_of_its_preset(tmp_path):
-    from aia_engine.bench.sweep.report import preset_size
+    from aia_engine.bench.sweep.config import preset_size
 
     assert preset_size("preset quick") == 12 and preset_size("preset table2") == 54
     assert preset_size("test") is None and preset_size("preset no-such") is None
-    manifest = tmp_path / "sweeps" / "demo.json"
-    synthetic_sweep(tmp_path)
+    # A manifest written now records its preset's size; one archived by code that did not gets
+    # it from the preset as this code defines it; one that has it keeps it, so a preset changed
+    # since (15 cells then) does not change what the report says of an earlier run.
+    store = SweepStore(tmp_path / "run")
+    store.write_manifest(load_sweep("table2", Overrides(tasks=("push_button",), seeds=(0,))))
+    assert json.loads(store.manifest_path("table2").read_text())["preset_cells"] == 54
+    synthetic_sweep(tmp_path / "old")
+    manifest = tmp_path / "old" / "sweeps" / "demo.json"
     data = json.loads(manifest.read_text())
-    data["source"] = "preset table2"
-    manifest.write_text(json.dumps(data))
-    write_report(collect_pages([tmp_path]), tmp_path / "out", None)
-    assert "preset table2, run for 19 of its 54 cells" in (tmp_path / "out" / "demo.md").read_text()
+    manifest.write_text(json.dumps({**data, "source": "preset table2"}))
+    SweepStore(tmp_path / "old").archive(tmp_path / "archive")
+    assert json.loads((tmp_path / "archive" / "sweeps" / "demo.json").read_text())["preset_cells"] == 54
+    manifest.write_text(json.dumps({**data, "source": "preset table2", "preset_cells": 15}))
+    SweepStore(tmp_path / "old").archive(tmp_path / "archive")
+    assert json.loads((tmp_path / "archive" / "sweeps" / "demo.json").read_text())["preset_cells"] == 15
+    write_report(collect_pages([tmp_path / "archive"]), tmp_path / "out", None)
+    assert "preset table2, run for 19 of its 15 cells" in (tmp_path / "out" / "demo.md").read_text()
+    # A manifest that records no size says nothing of one.
+    manifest.write_text(json.dumps({**data, "source": "preset table2"}))
+    write_report(collect_pages([tmp_path / "old"]), tmp_path / "out", None)
+    assert "preset table2);" in (tmp_path / "out" / "demo.md").read_text()
 
 
 def test_a_sweep_run_a_few_tasks_at_a_time_keeps_the_cells_of_earlier_runs():

@@ -229,6 +229,17 @@ def load_sweep(preset_or_path: str, overrides: Overrides = Overrides()) -> Sweep
     return parse_sweep(data, name, source, overrides)
 
 
+def preset_size(source: str) -> int | None:
+    """How many cells the whole preset of ``source`` ("preset NAME") has as this code defines
+    it, so a run limited to some tasks or seeds says so; None for a file or an unknown preset."""
+    if not source.startswith("preset "):
+        return None
+    try:
+        return len(load_sweep(source.removeprefix("preset ")).cells)
+    except SweepConfigError:
+        return None
+
+
 def parse_sweep(data: dict, name: str, source: str, overrides: Overrides = Overrides()) -> Sweep:
     _check_keys(data, TOP_KEYS, source, "the top level")
     top = {k: data[k] for k in ("tasks", "methods", "seeds") if k in data}

@@ -20,7 +20,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
-from aia_engine.bench.sweep.config import SETTINGS, SweepConfigError, load_sweep
+from aia_engine.bench.sweep.config import SETTINGS
 from aia_engine.bench.sweep.paper import paper_stages, paper_success
 from aia_engine.bench.sweep.store import SweepStore
 from aia_engine.data.atomic import write_bytes_atomic
@@ -157,7 +157,7 @@ def aggregate(page: Page, paper: dict | None) -> dict:
         "statistic": STATISTIC,
         "cells": {
             "total": len(cells),
-            "preset_total": preset_size(page.manifest.get("source", "")),
+            "preset_total": page.manifest.get("preset_cells"),
             "finished": len(page.results),
             "missing": [c["id"] for c in cells if c["id"] not in page.results],
         },
@@ -326,13 +326,3 @@ def file_stem(name: str) -> str:
     """A file name for sweep ``name`` that cannot be the results directory's own README."""
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip(".-") or "sweep"
     return f"sweep-{stem}" if stem.lower() == "readme" else stem
-
-
-def preset_size(source: str) -> int | None:
-    """How many cells the whole preset has, so a run limited to some tasks or seeds says so."""
-    if not source.startswith("preset "):
-        return None
-    try:
-        return len(load_sweep(source.removeprefix("preset ")).cells)
-    except SweepConfigError:
-        return None

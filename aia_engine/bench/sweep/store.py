@@ -30,7 +30,7 @@ import json
 import time
 from pathlib import Path
 
-from aia_engine.bench.sweep.config import Base, Cell, Sweep
+from aia_engine.bench.sweep.config import Base, Cell, Sweep, preset_size
 from aia_engine.data.atomic import write_bytes_atomic
 from aia_engine.data.journal import Journal, read_journal
 from aia_engine.data.lock import SessionLock
@@ -98,10 +98,12 @@ class SweepStore:
 
     def write_manifest(self, sweep: Sweep) -> None:
         """Record ``sweep``'s cells, keeping those of earlier runs that this run left out with
-        ``--tasks`` or ``--seeds``, so a sweep run a few tasks at a time reports as one."""
+        ``--tasks`` or ``--seeds``, so a sweep run a few tasks at a time reports as one. It
+        keeps the whole preset's size as the running code defines it (``preset_cells``): a
+        preset changed later must not change what an archived report says of its run."""
         path = self.manifest_path(sweep.name)
         path.parent.mkdir(parents=True, exist_ok=True)
-        manifest = sweep.as_dict()
+        manifest = with_preset_cells(sweep.as_dict())
         if path.exists():
             manifest["cells"] = merged_cells(json.loads(path.read_text())["cells"], manifest["cells"])
         write_bytes_atomic(path, (json.dumps(manifest, indent=2) + "\n").encode())
@@ -124,6 +126,9 @@ class SweepStore:
         cell done is left out of the archived runs.jsonl: re-running a sweep to resume it adds
         nothing to commit.
 
+        A manifest written by code that did not record its preset's size gets it as this
+        checkout defines the preset (the sweep's own commit runs before it is archived).
+
         Each archived result names the commit of the code that computed it (``commit``): the one
         it already names, else the one the archive's copy names (a cell archived before keeps its
         commit), else ``commit``, the commit of the code this sweep ran (see ``stamped``)."""
@@ -145,6 +150,8 @@ class SweepStore:
                     data = stamped(source, target, commit)
                 elif source == self.path / "runs.jsonl":
                     data = runs_that_did_work(source.read_bytes())
+                elif source.parent == self.path / "sweeps":
+                    data = manifest_with_preset_cells(source.read_bytes())
                 else:
                     data = source.read_bytes()
                 write_bytes_atomic(target, data)
@@ -229,3 +236,17 @@ def merged_cells(earlier: list[dict], now: list[dict]) -> list[dict]:
     ]
     seen = {c["id"] for c in kept}
     return kept + [c for c in now if c["id"] not in seen]
+
+
+def with_preset_cells(manifest: dict) -> dict:
+    """``manifest`` with its preset's size, unless it has one already."""
+    if "preset_cells" not in manifest:
+        manifest = {**manifest, "preset_cells": preset_size(manifest.get("source", ""))}
+    return manifest
+
+
+def manifest_with_preset_cells(data: bytes) -> bytes:
+    manifest = json.loads(data)
+    if "preset_cells" in manifest:
+        return data
+    return (json.dumps(with_preset_cells(manifest), indent=2) + "\n").encode()
