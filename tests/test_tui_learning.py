@@ -21,7 +21,8 @@ from textual.widgets import TabbedContent
 from aia_engine.data.episode import Episode, EpisodeFileError, save_episode
 from aia_engine.data.journal import Journal
 from aia_engine.data.labels import Feedback, Source
-from aia_tui.components.learning import LossChart, log_ticks, loss_figures, success_figures
+from aia_engine.render.svg import log_ticks
+from aia_tui.components.learning import LossChart, epoch_ticks, loss_figures, success_figures
 from aia_tui.components import review
 from aia_tui.components.review import PlaybackPane, ReviewScreen
 from aia_tui.sessions import KeptEvaluation, LossCurve, kept_header, kept_steps, load_kept_playback, loss_curves
@@ -118,6 +119,9 @@ async def test_the_charts_show_the_figures_of_a_known_session(root, tmp_path):
         assert "pre: 5 epochs, 2.0000 → 0.1000 · r1: 2 epochs, 0.1200 → 0.0800 · r2: 2 epochs, 0.0700 → 0.0500" \
             in text
         assert "epoch (log loss axis)" in text
+        lines = text.splitlines()
+        axis = lines[next(i for i, line in enumerate(lines) if "epoch (log loss axis)" in line) - 1]
+        assert axis.split() == ["1", "2", "4", "6", "8", "9"]  # whole epochs, the last among them
         for tick in ("0.05┤", "0.1┤", "0.5┤", "2┤", "100%┤", "50%┤", "0%┤"):
             assert tick in text.replace(" ", ""), tick
 
@@ -129,6 +133,11 @@ def test_chart_figures_and_ticks_are_exact():
     assert success_figures(()) == "no evaluated rounds yet"
     assert log_ticks([0.05, 2.0]) == [0.05, 0.1, 0.2, 0.5, 1.0, 2.0]
     assert log_ticks([0.001, 20.0]) == [0.001, 0.01, 0.1, 1.0, 10.0, 20.0]
+    # Whole epochs, at most six, the last epoch among them.
+    assert epoch_ticks(1) == [1] and epoch_ticks(5) == [1, 2, 3, 4, 5]
+    assert epoch_ticks(55) == [1, 20, 40, 55]  # 50 is nearer 55 than half a step of 10
+    assert epoch_ticks(80) == [1, 20, 40, 60, 80]
+    assert epoch_ticks(534) == [1, 100, 200, 300, 400, 534]
 
 
 class ChartApp(App):

@@ -19,6 +19,7 @@ from textual.widgets import Static
 from textual_plotext import PlotextPlot
 
 from aia_engine import limits
+from aia_engine.render.svg import log_ticks
 from aia_tui.components.scoreboard import percent
 from aia_tui.safe_text import one_line
 from aia_tui.sessions import LossCurve, RoundSummary
@@ -72,18 +73,18 @@ def log_scale(curves: tuple[LossCurve, ...]) -> bool:
     return bool(losses) and min(losses) > 0 and max(losses) / min(losses) > 10
 
 
-def log_ticks(losses: list[float]) -> list[float]:
-    """The 1-2-5 values from the largest at or below the lowest loss to the smallest at or above
-    the highest; only the powers of ten (and the ends) where that makes more than seven."""
-    low, high = min(losses), max(losses)
-    values = [m * 10.0**k for k in range(math.floor(math.log10(low)) - 1, math.ceil(math.log10(high)) + 1)
-              for m in (1, 2, 5)]
-    start = max(v for v in values if v <= low * (1 + 1e-9))
-    end = min(v for v in values if v >= high * (1 - 1e-9))
-    ticks = [float(f"{v:.12g}") for v in values if start <= v <= end]
-    if len(ticks) > 7:
-        ticks = [v for v in ticks if v in (ticks[0], ticks[-1]) or round(math.log10(v), 9).is_integer()]
-    return ticks
+def epoch_ticks(last: int) -> list[int]:
+    """Whole epochs from 1 to ``last`` at the finest 1-2-5 step that makes at most six, ``last``
+    among them (where the curve ends; a step tick closer to it than half a step gives way): an
+    epoch axis labelled 14.5 and 41.5 reads as a bug."""
+    for step in (m * 10**k for k in range(len(str(max(1, last)))) for m in (1, 2, 5)):
+        ticks = [1, *range(step, last, step)]
+        if len(ticks) > 1 and last - ticks[-1] < step / 2:
+            ticks.pop()
+        ticks = list(dict.fromkeys([*ticks, last]))
+        if len(ticks) <= 6:
+            return ticks
+    return [1, last]
 
 
 class LearningChart(Vertical):
@@ -199,6 +200,9 @@ class LossChart(LearningChart):
         if log:
             ticks = log_ticks([v for c in curves for v in c.train_loss if v is not None])
             plt.yticks([math.log10(t) for t in ticks], [f"{t:g}" for t in ticks])
+        epochs = sum(len(c.train_loss) for c in curves)
+        if epochs:
+            plt.xticks(epoch_ticks(epochs))
         plt.xlabel(f"epoch ({'log' if log else 'linear'} loss axis)")
         self._draw(loss_figures(curves))
 
