@@ -75,6 +75,8 @@ async def test_every_long_phase_moves_its_bar_with_its_count_and_eta(root, tmp_p
         await shows(pilot, app, "recording demonstrations", "17/20 done · ETA 1:35")
         assert bar(app) == (17, 20)
         client.emit(type="status", phase="training", round=0, total=167, done=0)
+        # the name its progress messages then keep, whole in the panel (it was clipped before)
+        await shows(pilot, app, "before round 1", "pre-training", "epoch 0/167", absent=("pre-training on the",))
         client.emit(type="train_progress", round=0, epoch=16, epochs=167, loss=0.5, done=16, total=167, eta_s=600.0)
         await shows(pilot, app, "pre-training", "epoch 16/167 · ETA 10:00")
         assert bar(app) == (16, 167)

@@ -44,8 +44,9 @@ def count_text(phase: str, done: int, total: int) -> str:
 
 
 def phase_name(phase: str, round_: int) -> str:
+    """The phase's name as its progress messages name it; one line of the side panel."""
     if phase == "training" and not round_:
-        return "pre-training on the demonstrations"
+        return "pre-training"
     return PHASE_NAMES.get(phase, phase)
 
 
