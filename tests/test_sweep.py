@@ -435,6 +435,60 @@ def test_stopping_a_sweep_commits_what_it_finished_and_packs_the_rest(tiny_local
     assert not git(checkout, "status", "--porcelain", "--untracked-files=no")
 
 
+def test_one_command_starts_the_runner_from_its_own_copies_and_refuses_what_it_cannot_start(tiny_local, tmp_path):
+    """bench/start_sweep.sh on a disk that has the worktree: the runner starts in the
+    background from copies of the committed runner scripts, finishes the tiny sweep and commits
+    it; a commit that is not there and a runner already running are refused with the fix."""
+    toml, finished, _ = tiny_local
+    checkout = tmp_path / "main"
+    (checkout / "bench").mkdir(parents=True)
+    for name in ("start_sweep.sh", "sweep_by_seed.sh", "stop_sweep.sh", "sweep_lib.sh"):
+        shutil.copy(BENCH / name, checkout / "bench" / name)
+    git(checkout, "init", "-q")
+    (checkout / ".venv").symlink_to(sys.prefix)
+    git(checkout, "add", "bench")
+    git(checkout, "commit", "-q", "-m", "start")
+    sha = git(checkout, "rev-parse", "--short", "HEAD").strip()
+    worktree = tmp_path / f"sweep-{sha}"
+    git(checkout, "worktree", "add", "-q", "--detach", str(worktree), sha)
+    (worktree / ".venv").symlink_to(sys.prefix)
+    directory = tmp_path / "sweeps" / f"run-{sha}"
+    shutil.copytree(finished, directory, symlinks=True)
+    (checkout / "bench" / "sweep_lib.sh").write_text("edited, not committed\n")  # never copied
+
+    def start(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["bash", str(checkout / "bench" / "start_sweep.sh"), *args], env=GIT_ENV,
+                              capture_output=True, text=True, timeout=300)
+
+    done = start(sha, str(toml), "0")
+    assert done.returncode == 0, done.stderr
+    assert f"at {sha} into {directory}" in done.stdout and f"sweeps/bin-{sha}/stop.sh" in done.stdout
+    log = directory / "by_seed.log"
+    for _ in range(900):  # the runner is in a session of its own: its log says when it is done
+        if log.exists() and "seeds 0: done" in log.read_text():
+            break
+        time.sleep(1)
+    assert "seeds 0: done" in log.read_text(), (tmp_path / "sweeps" / f"run-{sha}.out").read_text()
+    assert git(checkout, "log", "-1", "--format=%s").startswith("results: tiny, ")
+    assert git(checkout, "log", "-1", "--format=%s").endswith(f"at {sha}, with the reports\n")
+    copies = tmp_path / "sweeps" / f"bin-{sha}"
+    assert (copies / "sweep_lib.sh").read_text() == (BENCH / "sweep_lib.sh").read_text()
+    stop = (copies / "stop.sh").read_text()
+    assert f"SWEEP_DIR={directory}" in stop and f"stop_sweep.sh {worktree}" in stop
+    # Bad input: each refused with the fix, nothing started.
+    done = start("0000000", str(toml), "0")
+    assert done.returncode == 2 and "0000000 is not a commit of" in done.stderr
+    runner = subprocess.Popen(["sleep", "600"])
+    try:
+        (directory / "runner.pid").write_text(f"{runner.pid}\n")
+        done = start(sha, str(toml), "0")
+        assert done.returncode == 2 and f"already running into {directory}" in done.stderr
+        assert f"stop it first with {copies}/stop.sh" in done.stderr
+    finally:
+        runner.kill()
+        runner.wait()
+
+
 def test_runs_that_did_work_drops_only_runs_that_ran_copied_and_failed_nothing():
     def run(**fields) -> bytes:
         return (json.dumps({"event": "run", "ran": 0, "copied": 0, "failed": [], **fields}) + "\n").encode()
