@@ -106,7 +106,7 @@ class SweepStore:
         manifest = with_preset_cells(sweep.as_dict())
         if path.exists():
             manifest["cells"] = merged_cells(json.loads(path.read_text())["cells"], manifest["cells"])
-        write_bytes_atomic(path, (json.dumps(manifest, indent=2) + "\n").encode())
+        write_bytes_atomic(path, manifest_bytes(manifest))
 
     def manifests(self) -> list[dict]:
         return [json.loads(p.read_text()) for p in sorted((self.path / "sweeps").glob("*.json"))]
@@ -247,6 +247,9 @@ def with_preset_cells(manifest: dict) -> dict:
 
 def manifest_with_preset_cells(data: bytes) -> bytes:
     manifest = json.loads(data)
-    if "preset_cells" in manifest:
-        return data
-    return (json.dumps(with_preset_cells(manifest), indent=2) + "\n").encode()
+    return data if "preset_cells" in manifest else manifest_bytes(with_preset_cells(manifest))
+
+
+def manifest_bytes(manifest: dict) -> bytes:
+    """A manifest as the store writes it, so an archived one reads as the sweep's own."""
+    return (json.dumps(manifest, indent=2) + "\n").encode()
