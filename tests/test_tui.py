@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from textual.command import CommandPalette
+from textual.containers import ScrollableContainer
 from textual.widgets import Footer, Select, TabbedContent
 from textual.widgets._select import SelectOverlay
 
@@ -78,12 +79,14 @@ def screen_text(app) -> str:
 
 
 def assert_laid_out(screen) -> None:
-    """No visible widget pokes out of the screen, and no two siblings overlap."""
+    """No visible widget pokes out of the screen, and no two siblings overlap (what a scrolling
+    container holds may reach beyond it: it is scrolled to)."""
     bounds = screen.region
     for widget in screen.walk_children():
         if not widget.display or not widget.region.area or isinstance(widget.parent, Footer):
             continue  # the footer scrolls sideways by design; help and the palette list every key
-        assert bounds.contains_region(widget.region), f"{widget} at {widget.region} is outside {bounds}"
+        if not any(isinstance(a, ScrollableContainer) for a in widget.ancestors):
+            assert bounds.contains_region(widget.region), f"{widget} at {widget.region} is outside {bounds}"
         siblings = [w for w in widget.children if w.display and w.region.area and not w.styles.overlay]
         for i, a in enumerate(siblings):
             for b in siblings[i + 1:]:
@@ -351,6 +354,46 @@ async def test_start_screen_resumes_and_opens_review(root, tmp_path):
         await pilot.press("r")
         await until(pilot, lambda: FakeClient.instances and isinstance(app.screen, TeachScreen))
         assert FakeClient.instances[0].resumed and FakeClient.instances[0].session == older
+
+
+@sync
+async def test_start_screen_at_80_columns_leaves_out_task_and_method_and_names_them_below(root, tmp_path):
+    make_session(root, "older", finished=False, evaluated=1)
+    app = make_app(root, tmp_path, environ={"TERM": "xterm-256color"})  # the colour hint's five lines, too
+    async with app.run_test(size=(80, 24)) as pilot:
+        await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None
+                    and app.screen.sessions)
+        table = app.screen.query_one("#sessions")
+        table.focus()
+        table.move_cursor(row=[s.name for s in app.screen.sessions].index("older"))
+        text = await shows(pilot, app, "older", "pick_and_lift · aia · unfinished", "Start (ctrl+s)",
+                           footer="^p palette")
+        assert [str(c.label) for c in table.columns.values()] == ["session", "state"]
+        assert table.virtual_size.width <= table.size.width  # nothing to scroll sideways to
+        assert "unfinished 1/2" in text.splitlines()[3 + [s.name for s in app.screen.sessions].index("older")]
+        assert_laid_out(app.screen)
+        await pilot.resize_terminal(120, 30)
+        await until(pilot, lambda: len(table.columns) == 4)
+        assert [str(c.label) for c in table.columns.values()] == ["session", "state", "task", "method"]
+        assert table.virtual_size.width <= table.size.width
+        assert_laid_out(app.screen)
+
+
+@sync
+async def test_a_start_that_fails_says_why_in_view_on_a_short_terminal(root, tmp_path):
+    class FailingFactory:
+        @staticmethod
+        def start_new(**options):
+            raise RuntimeError("the engine needs python3.11: install it, or set AIA_PYTHON")
+
+    app = make_app(root, tmp_path, environ={"TERM": "xterm-256color"})
+    app.client_factory = FailingFactory
+    async with app.run_test(size=(80, 24)) as pilot:
+        await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
+        await pilot.press("ctrl+s")
+        await shows(pilot, app, "Did not start", "Start (ctrl+s)", footer="^p palette")  # scrolled to, below the notes
+        assert app.screen.query_one("#start-notes").scroll_y > 0
+        assert isinstance(app.screen, StartScreen) and app.failed
 
 
 @sync

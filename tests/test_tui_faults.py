@@ -35,7 +35,7 @@ from aia_tui.components.fills_terminal import FillsTerminal
 from aia_tui.components.palette import Palette
 from aia_tui.components.review import PlaybackPane, ReviewScreen
 from aia_tui.components.start import StartScreen
-from aia_tui.components.tables import fit_tail, fit_widths
+from aia_tui.components.tables import fit_columns, fit_tail, fit_widths
 from aia_tui.components.teach import TeachScreen
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -106,6 +106,17 @@ def test_columns_give_way_where_they_have_most_to_spare():
     assert fit_widths([(10, 4), (6, 6), (8, 2)], 20) == [8, 6, 6]
     assert fit_widths([(10, 4), (6, 6), (8, 2)], 12) == [4, 6, 2]  # the least of each; it scrolls
     assert fit_widths([], 5) == []
+
+
+def test_columns_that_may_go_are_left_out_only_where_even_the_least_widths_do_not_fit():
+    columns = [(20, 10), (16, 14), (13, 6), (8, 4)]  # the start screen's sessions, 2 cells of padding each
+    assert fit_columns(columns, 65, 2, (3, 2)) == [20, 16, 13, 8]
+    assert fit_columns(columns, 42, 2, (3, 2)) == [10, 14, 6, 4]  # every least fits: nothing goes
+    assert fit_columns(columns, 41, 2, (3, 2)) == [11, 16, 8, 0]  # the last column goes first
+    assert fit_columns(columns, 36, 2, (3, 2)) == [10, 14, 6, 0]
+    assert fit_columns(columns, 35, 2, (3, 2)) == [15, 16, 0, 0]  # then the next; the rest share its room
+    assert fit_columns(columns, 20, 2, (3, 2)) == [10, 14, 0, 0]  # what may not go stays; the table scrolls
+    assert fit_columns(columns, 34, 2) == [10, 14, 6, 4]  # none may go
 
 
 def test_a_path_too_long_for_its_line_keeps_its_end():

@@ -8,7 +8,7 @@ from rich.text import Text
 from textual import on, work
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Grid, Horizontal, Vertical
+from textual.containers import Grid, Horizontal, Vertical, VerticalScroll
 from textual.screen import Screen
 from textual.widgets import Button, DataTable, Footer, Label, Select, Static
 
@@ -29,6 +29,7 @@ CAMERAS = [("wrist and scene", "both"), ("wrist only", "wrist")]  # the scene vi
 NONE_KNOWN = ""  # the value of the Task and Method lists' placeholder, before (or without) the catalog
 LOADING = ("loading…", NONE_KNOWN)
 SESSION_COLUMNS = (("session", 20, 10), ("state", 16, 14), ("task", 13, 6), ("method", 8, 4))
+NARROW_LEAVES_OUT = ("method", "task")  # the highlighted session's summary below the table names them
 
 
 def option_key(setting: SettingInfo) -> str:
@@ -85,13 +86,16 @@ class StartScreen(FillsTerminal, Screen):
                     yield Select(COLOURS, id="colours", allow_blank=False, compact=True,
                                  value=self.app.colours.choice)
                     # The session settings follow, as the catalog describes them (on_catalog_loaded).
-                yield Static("", id="task-info")
-                yield Static(markup_safe(colour_hint(self.app.colours)), id="colour-hint")
-                yield Static("", id="start-problem")
+                with VerticalScroll(id="start-notes"):
+                    yield Static("", id="task-info")
+                    yield Static(markup_safe(colour_hint(self.app.colours)), id="colour-hint")
+                    yield Static("", id="start-problem")
                 yield Button("Start (ctrl+s)", id="start", variant="primary", compact=True)
             with Vertical(id="sessions-box") as box:
                 box.border_title = "Sessions"
-                yield FittedTable(SESSION_COLUMNS, id="sessions", cursor_type="row", zebra_stripes=True)
+                yield FittedTable(SESSION_COLUMNS, leave_out=NARROW_LEAVES_OUT, id="sessions", cursor_type="row",
+                                  zebra_stripes=True)
+                yield Static("", id="session-summary")
                 with Horizontal(id="session-buttons"):
                     yield Button("Resume (r)", id="resume", compact=True)
                     yield Button("Review (e)", id="review", compact=True)
@@ -160,10 +164,31 @@ class StartScreen(FillsTerminal, Screen):
         self.query_one("#sessions", FittedTable).show(lambda widths: [
             ((Text(one_line(s.name)), session_status(s), Text(one_line(s.task)), Text(one_line(s.method))), str(s.path))
             for s in sessions] or [((Text("no sessions yet"), "", "", ""), None)])
+        self.call_after_refresh(self._summarise_selected)
+
+    @on(DataTable.RowHighlighted, "#sessions")
+    def _session_highlighted(self) -> None:
+        self._summarise_selected()
+
+    def _summarise_selected(self) -> None:
+        """The highlighted session in full, which a narrow row can only begin: its name, task,
+        method and state, or what is wrong with it."""
+        s = self._selected()
+        summary = self.query_one("#session-summary", Static)
+        if s is None:
+            summary.update("")
+        elif s.problem:
+            summary.update(f"[b]{markup_safe(one_line(s.name))}[/b]\n[red]damaged: {markup_safe(one_line(s.problem))}[/red]")
+        else:
+            summary.update(f"[b]{markup_safe(one_line(s.name))}[/b]\n{markup_safe(one_line(s.task))} · "
+                           f"{markup_safe(one_line(s.method))} · {session_status(s).plain}")
 
     def report(self, problem: str) -> None:
-        """Why the last start failed, kept in view until the next start."""
-        self.query_one("#start-problem", Static).update(f"[b]Did not start:[/b] {markup_safe(problem)}")
+        """Why the last start failed, kept in view until the next start (scrolled to, where the
+        task's notes fill a short terminal)."""
+        box = self.query_one("#start-problem", Static)
+        box.update(f"[b]Did not start:[/b] {markup_safe(problem)}")
+        self.call_after_refresh(box.scroll_visible, animate=False)
 
     # -- the form -------------------------------------------------------------------------------
 
