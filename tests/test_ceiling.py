@@ -115,11 +115,28 @@ def test_round_0_trains_on_the_demonstrations_standardised_as_the_method_says(mo
         for got, want in zip(captured["episodes"], expected):
             np.testing.assert_array_equal(got.actions, want.actions)
             np.testing.assert_array_equal(got.proprio, want.proprio)
-    # AIA's demonstrations are interpolated (proprio between recorded steps), CEIL's padded.
+    # Shorter than 150 steps, AIA's demonstrations are stretched (nearest steps), CEIL's padded.
     aia, _ = pretraining_set(recorded, method("aia"))
     ceil, _ = pretraining_set(recorded, method("ceil"))
     np.testing.assert_array_equal(ceil[0].proprio, recorded[0].proprio[ceiling_steps(recorded[0].length, 150)])
     assert not np.array_equal(aia[0].proprio, ceil[0].proprio)
+
+
+def test_a_demonstration_longer_than_150_steps_is_standardised_for_aia_exactly_as_for_ceil():
+    """Linear truncation takes round(i (T-1)/149), halves up; CEILing's subsample rounds the
+    same times halves to even. A half needs 149 (prime) to divide T-1, and then every time is
+    whole: the two never differ, so a task whose demonstrations all run longer than 150 steps
+    (put_rubbish_in_bin, 214-257) gives AIA's round 0 exactly BC-20's data."""
+    from aia_engine.aia.standardise import _nearest_steps
+
+    assert all(np.array_equal(_nearest_steps(t, 150), ceiling_steps(t, 150)) for t in range(151, 1500))
+    assert not any(np.array_equal(_nearest_steps(t, 150), ceiling_steps(t, 150)) for t in range(2, 150))
+    for length in (151, 214, 257):
+        recorded = [make_episode(length=length, seed=length, scene=False)]
+        (aia,), _ = pretraining_set(recorded, method("aia"))
+        (bc,), _ = pretraining_set(recorded, method("bc"))
+        for name in ("frames", "proprio", "actions", "source", "feedback", "stages"):
+            np.testing.assert_array_equal(getattr(aia, name), getattr(bc, name), err_msg=f"{name} at {length}")
 
 
 def test_methods_say_how_they_standardise_and_which_round_0_they_share():
