@@ -182,7 +182,8 @@ def _rounds_table(data: dict, stem: str) -> list[str]:
     return [
         "## After each round",
         "",
-        "Round 0 is BC on the demonstrations, the same for every method of a seed.",
+        "Round 0 is BC on the demonstrations, standardised as the method standardises its data; methods that "
+        "standardise alike share one round 0 per seed (CEIL's is BC's).",
         "",
         f"![success after each round]({stem}-rounds.svg)",
         "",
