@@ -276,6 +276,7 @@ async def test_start_screen_starts_a_session_with_the_form(root, tmp_path):
         await shows(pilot, app, "New session", "Sessions", "lift the [red] block", "correct trajectory → grasp",
                     "unfinished 1/2", "Start (ctrl+s)")
         assert_laid_out(app.screen)
+        assert not app.screen.query_one("#colour-hint").display  # truecolor: no hint, not even a blank line
         app.screen.query_one("#rounds").value = "4"
         await pilot.press("ctrl+s")
         await until(pilot, lambda: FakeClient.instances)
@@ -367,7 +368,7 @@ async def test_start_screen_at_80_columns_leaves_out_task_and_method_and_names_t
         table.focus()
         table.move_cursor(row=[s.name for s in app.screen.sessions].index("older"))
         text = await shows(pilot, app, "older", "pick_and_lift · aia · unfinished", "Start (ctrl+s)",
-                           footer="^p palette")
+                           "256 colours guessed", footer="^p palette")  # the hint first among the notes
         assert [str(c.label) for c in table.columns.values()] == ["session", "state"]
         assert table.virtual_size.width <= table.size.width  # nothing to scroll sideways to
         assert "unfinished 1/2" in text.splitlines()[3 + [s.name for s in app.screen.sessions].index("older")]
@@ -381,19 +382,30 @@ async def test_start_screen_at_80_columns_leaves_out_task_and_method_and_names_t
 
 @sync
 async def test_a_start_that_fails_says_why_in_view_on_a_short_terminal(root, tmp_path):
-    class FailingFactory:
-        @staticmethod
-        def start_new(**options):
-            raise RuntimeError("the engine needs python3.11: install it, or set AIA_PYTHON")
-
     app = make_app(root, tmp_path, environ={"TERM": "xterm-256color"})
-    app.client_factory = FailingFactory
+    working = app.client_factory
+
+    class FailingOnce:
+        tries = 0
+
+        @classmethod
+        def start_new(cls, **options):
+            cls.tries += 1
+            if cls.tries == 1:
+                raise RuntimeError("the engine needs python3.11: install it, or set AIA_PYTHON")
+            return working.start_new(**options)
+
+    app.client_factory = FailingOnce
     async with app.run_test(size=(80, 24)) as pilot:
         await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
         await pilot.press("ctrl+s")
-        await shows(pilot, app, "Did not start", "Start (ctrl+s)", footer="^p palette")  # scrolled to, below the notes
-        assert app.screen.query_one("#start-notes").scroll_y > 0
+        await shows(pilot, app, "Did not start", "python3.11: install it, or set", "Start (ctrl+s)",
+                    footer="^p palette")  # above the task's notes, whole
         assert isinstance(app.screen, StartScreen) and app.failed
+        start = app.screen
+        await pilot.press("ctrl+s")  # the next start clears it
+        await until(pilot, lambda: isinstance(app.screen, TeachScreen) and FakeClient.instances)
+        assert not start.query_one("#start-problem").display
 
 
 @sync

@@ -86,10 +86,10 @@ class StartScreen(FillsTerminal, Screen):
                     yield Select(COLOURS, id="colours", allow_blank=False, compact=True,
                                  value=self.app.colours.choice)
                     # The session settings follow, as the catalog describes them (on_catalog_loaded).
-                with VerticalScroll(id="start-notes"):
+                with VerticalScroll(id="start-notes"):  # what asks something of the operator first
+                    yield Static(id="start-problem")
+                    yield Static(id="colour-hint")
                     yield Static("", id="task-info")
-                    yield Static(markup_safe(colour_hint(self.app.colours)), id="colour-hint")
-                    yield Static("", id="start-problem")
                 yield Button("Start (ctrl+s)", id="start", variant="primary", compact=True)
             with Vertical(id="sessions-box") as box:
                 box.border_title = "Sessions"
@@ -102,6 +102,7 @@ class StartScreen(FillsTerminal, Screen):
         yield Footer()
 
     def on_mount(self) -> None:
+        self._show_colour_hint()
         self.load_catalog()
         self.action_refresh()
 
@@ -184,11 +185,11 @@ class StartScreen(FillsTerminal, Screen):
                            f"{markup_safe(one_line(s.method))} · {session_status(s).plain}")
 
     def report(self, problem: str) -> None:
-        """Why the last start failed, kept in view until the next start (scrolled to, where the
-        task's notes fill a short terminal)."""
+        """Why the last start failed, kept in view, above the notes, until the next start."""
         box = self.query_one("#start-problem", Static)
         box.update(f"[b]Did not start:[/b] {markup_safe(problem)}")
-        self.call_after_refresh(box.scroll_visible, animate=False)
+        box.display = True
+        self.query_one("#start-notes").scroll_home(animate=False)
 
     # -- the form -------------------------------------------------------------------------------
 
@@ -196,7 +197,14 @@ class StartScreen(FillsTerminal, Screen):
     def _colours_changed(self, event: Select.Changed) -> None:
         if event.value != self.app.colours.choice:
             self.app.set_colours(str(event.value))
-        self.query_one("#colour-hint", Static).update(markup_safe(colour_hint(self.app.colours)))
+        self._show_colour_hint()
+
+    def _show_colour_hint(self) -> None:
+        """What the colour guess asks of the operator; no line at all when it asks nothing."""
+        hint = self.query_one("#colour-hint", Static)
+        text = colour_hint(self.app.colours)
+        hint.update(markup_safe(text))
+        hint.display = bool(text)
 
     @on(Select.Changed)
     def _describe(self) -> None:
@@ -243,7 +251,7 @@ class StartScreen(FillsTerminal, Screen):
     def action_start(self) -> None:
         options = self._form()
         if options is not None:
-            self.query_one("#start-problem", Static).update("")
+            self.query_one("#start-problem", Static).display = False
             self.app.start_session(options)
 
     def action_resume(self) -> None:
