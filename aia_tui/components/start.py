@@ -164,7 +164,7 @@ class StartScreen(FillsTerminal, Screen):
         self.sessions = sessions = message.sessions
         self.query_one("#sessions", FittedTable).show(lambda widths: [
             ((Text(one_line(s.name)), session_status(s), Text(one_line(s.task)), Text(one_line(s.method))), str(s.path))
-            for s in sessions] or [((Text("no sessions yet"), "", "", ""), None)])
+            for s in sessions] or [((Text("none yet"), "", "", ""), None)])
         self.call_after_refresh(self._summarise_selected)
 
     @on(DataTable.RowHighlighted, "#sessions")
@@ -176,7 +176,9 @@ class StartScreen(FillsTerminal, Screen):
         method and state, or what is wrong with it."""
         s = self._selected()
         summary = self.query_one("#session-summary", Static)
-        if s is None:
+        if not self.sessions:
+            summary.update(f"No sessions in {markup_safe(one_line(self.app.sessions_root))} yet: ctrl+s starts one.")
+        elif s is None:
             summary.update("")
         elif s.problem:
             summary.update(f"[b]{markup_safe(one_line(s.name))}[/b]\n[red]damaged: {markup_safe(one_line(s.problem))}[/red]")
