@@ -382,11 +382,13 @@ async def test_start_screen_at_80_columns_leaves_out_task_and_method_and_names_t
 
 @sync
 async def test_start_screen_without_sessions_says_where_they_will_be(root, tmp_path):
+    root = tmp_path / ("a-long-folder-name-" * 4) / "sessions"  # longer than the summary's line
     app = make_app(root, tmp_path, session=tmp_path / "elsewhere")  # nothing in root
     async with app.run_test(size=(80, 24)) as pilot:
         await until(pilot, lambda: isinstance(app.screen, StartScreen) and app.screen.catalog is not None)
-        text = await shows(pilot, app, "none yet", "No sessions in", "ctrl+s starts one", footer="^p palette")
-        assert "sessions" in text.split("No sessions in", 1)[1]  # the folder's name follows
+        text = await shows(pilot, app, "none yet", "No sessions yet: ctrl+s starts", "-folder-name-/sessions",
+                           footer="^p palette")  # the folder's end, which names it
+        assert "…" in text
         assert_laid_out(app.screen)
 
 

@@ -18,7 +18,7 @@ from aia_tui.catalog import CatalogError
 from aia_tui.colour import hint as colour_hint
 from aia_tui.components.fields import CountField
 from aia_tui.components.fills_terminal import FillsTerminal
-from aia_tui.components.tables import FittedTable
+from aia_tui.components.tables import FittedTable, fit_tail
 from aia_tui.messages import CatalogFailed, CatalogLoaded, SessionsListed
 from aia_tui.safe_text import markup_safe, one_line, plain
 from aia_tui.sessions import SessionSummary, list_sessions
@@ -176,8 +176,9 @@ class StartScreen(FillsTerminal, Screen):
         method and state, or what is wrong with it."""
         s = self._selected()
         summary = self.query_one("#session-summary", Static)
-        if not self.sessions:
-            summary.update(f"No sessions in {markup_safe(one_line(self.app.sessions_root))} yet: ctrl+s starts one.")
+        if not self.sessions:  # the folder on a line of its own, its start cut off if need be
+            folder, width = one_line(self.app.sessions_root), summary.content_size.width
+            summary.update(f"No sessions yet: ctrl+s starts one, in\n{markup_safe(fit_tail(folder, width) if width else folder)}")
         elif s is None:
             summary.update("")
         elif s.problem:
