@@ -733,6 +733,44 @@ def test_report_means_intervals_and_verdicts_are_exact(tmp_path):
     assert "push_button/eva/s0" in text.split("## Cells not finished")[1]
 
 
+def test_report_sets_teaching_against_more_demonstrations(tmp_path):
+    # Table I's question: CEIL on 20 demonstrations after its last round against BC on 100.
+    finals = {("bc", 20): [0.1, 0.2, 0.3], ("bc", 100): [0.8, 0.9, 1.0], ("ceil", 20): [0.2, 0.4, 0.6]}
+    cells = []
+    for (method, demos), rates in finals.items():
+        for seed, final in enumerate(rates):
+            cell = {"id": f"push_button/{method}-{demos}/s{seed}", "task": "push_button", "method": method,
+                    "seed": seed, "settings": {"demos": demos, "eval_episodes": 50}}
+            cells.append(cell)
+            path = [final] if method == "bc" else [finals[("bc", 20)][seed], final]
+            rounds = [{"round": r, "success_rate": v, "stage_names": STAGES, "stage_rates": [1.0, v, v],
+                       "eval_episodes": 50} for r, v in enumerate(path)]
+            (tmp_path / "cells" / cell["id"]).mkdir(parents=True)
+            (tmp_path / "cells" / cell["id"] / "result.json").write_text(
+                json.dumps({**cell, "rounds": rounds, "final_round": len(path) - 1}))
+    (tmp_path / "sweeps").mkdir()
+    (tmp_path / "sweeps" / "t1.json").write_text(json.dumps({"name": "t1", "cells": cells}))
+    page = collect_pages([tmp_path])[0]
+    data = aggregate(page, None)
+    [c] = data["teaching_vs_demos"]  # BC-20 has no more demonstrations than CEIL: no row
+    assert (c["a"], c["b"], c["a_demos"], c["b_demos"]) == ("ceil", "bc-100", 20, 100)
+    assert c["differences"] == pytest.approx([-0.6, -0.5, -0.4])
+    half = 4.303 * 0.1 / 3**0.5  # the seeds' spread (0.1) is above their sampling error
+    assert c["interval95"] == pytest.approx([-0.5 - half, -0.5 + half])
+    write_report([page], tmp_path / "out", None)
+    text = (tmp_path / "out" / "t1.md").read_text()
+    assert ("| push_button | ceil (20) − bc-100 | 40% | 90% | -50 | -60, -50, -40 | -75 to -25 | – | "
+            "more demonstrations beat teaching |") in text
+    if PAPER:  # the paper's CEIL after one round (59%) minus its BC-100 (50%)
+        write_report([page], tmp_path / "paper", PAPER)
+        assert "| -75 to -25 | +9 | more demonstrations" in (tmp_path / "paper" / "t1.md").read_text()
+    # A sweep with one number of demonstrations has no such section.
+    synthetic_sweep(tmp_path / "t2")
+    assert aggregate(collect_pages([tmp_path / "t2"])[0], None)["teaching_vs_demos"] == []
+    write_report(collect_pages([tmp_path / "t2"]), tmp_path / "out2", None)
+    assert "## Teaching against more demonstrations" not in (tmp_path / "out2" / "demo.md").read_text()
+
+
 def test_report_escapes_text_and_its_svgs_are_well_formed(tmp_path):
     name = 'x<y>&"z"'
     synthetic_sweep(tmp_path, name=name, description="a <b>bold</b> | [link](http://e) *claim*")

@@ -56,6 +56,8 @@ def markdown(data: dict, stem: str, layout: dict) -> str:
         lines += _comparison(data["aia_vs_ceil"])
     if data.get("teaching_gains"):
         lines += _gains_table(data)
+    if data.get("teaching_vs_demos"):
+        lines += _demonstrations_table(data)
     lines += _rounds_table(data, stem)
     lines += _lengths_table(data)
     lines += _teaching_table(data)
@@ -163,6 +165,45 @@ def _gains_table(data: dict) -> list[str]:
         "policy than one who did not.",
         "",
         table(["task", "method", "round 0", "last round", "change", "by seed", "95% interval", "verdict"], rows, 2),
+        "",
+    ]
+
+
+def _demonstrations_table(data: dict) -> list[str]:
+    """Teaching on few demonstrations against BC on many, beside the same difference in the
+    paper's figures: the claim Table I makes."""
+    tasks, labels = data["tasks"], data["labels"]
+    paper = {(r["task"], r["label"]): r["paper"] for r in data["rows"] if r["final"]}
+    rows = []
+    comparisons = sorted(
+        data["teaching_vs_demos"],
+        key=lambda c: (tasks.index(c["task"]), labels.index(c["a"]), labels.index(c["b"])),
+    )
+    for c in comparisons:
+        n, (lo, hi) = len(c["seeds"]), c["interval95"]
+        verdict = {1: "teaching beat more demonstrations", -1: "more demonstrations beat teaching"}.get(
+            _clear_sign(n, lo, hi), f"no difference to tell at {_seeds(n)}"
+        )
+        theirs = paper.get((c["task"], c["a"])), paper.get((c["task"], c["b"]))
+        rows.append([
+            c["task"], f"{c['a']} ({c['a_demos']}) − {c['b']}",
+            percent(c["a_mean"]), percent(c["b_mean"]),
+            points(c["mean_difference"]), ", ".join(points(d) for d in c["differences"]),
+            f"{points(lo)} to {points(hi)}" if n > 1 else "–",
+            points((theirs[0] - theirs[1]) / 100) if None not in theirs else "–", verdict,
+        ])
+    return [
+        "## Teaching against more demonstrations",
+        "",
+        "Each teaching method's success after its last round, on the demonstrations it was given, "
+        "minus BC's on more demonstrations, in percentage points, paired by seed, with the interval "
+        "as above: whether the teaching was worth more than recording the extra demonstrations. "
+        '"paper" is the same difference in the published figures.',
+        "",
+        table(
+            ["task", "compared", "taught", "BC", "difference", "by seed", "95% interval", "paper", "verdict"],
+            rows, 2,
+        ),
         "",
     ]
 

@@ -172,6 +172,7 @@ def aggregate(page: Page, paper: dict | None) -> dict:
         "rows": rows,
         "aia_vs_ceil": compare_labels(page, labels, "aia", "ceil"),
         "teaching_gains": teaching_gains(page, labels),
+        "teaching_vs_demos": teaching_against_demonstrations(page, labels),
     }
 
 
@@ -281,6 +282,22 @@ def teaching_gains(page: Page, labels: dict[str, str]) -> list[dict]:
             }
         )
     return out
+
+
+def teaching_against_demonstrations(page: Page, labels: dict[str, str]) -> list[dict]:
+    """Per task, each teaching method after its last round minus BC on more demonstrations than
+    the method was given, paired by seed: whether the teaching was worth more than recording the
+    extra demonstrations (Table I's question)."""
+    finished = [c for c in page.manifest["cells"] if c["id"] in page.results]
+    taught = {labels[c["id"]]: c["settings"]["demos"] for c in finished if c["method"] != "bc"}
+    cloned = {labels[c["id"]]: c["settings"]["demos"] for c in finished if c["method"] == "bc"}
+    return [
+        {**comparison, "a_demos": demos, "b_demos": more}
+        for label, demos in taught.items()
+        for bc, more in cloned.items()
+        if more > demos
+        for comparison in compare_labels(page, labels, label, bc)
+    ]
 
 
 def teaching_means(records: list[dict]) -> dict:
