@@ -390,6 +390,13 @@ async def test_start_screen_without_sessions_says_where_they_will_be(root, tmp_p
                            footer="^p palette")  # the folder's end, which names it
         assert "…" in text
         assert_laid_out(app.screen)
+        # Wider, the line shows more of the folder: it is fitted again at each size.
+        def shown_folder() -> str:
+            return next(w for w in screen_text(app).split() if w.endswith("-folder-name-/sessions"))
+        narrow = shown_folder()
+        await pilot.resize_terminal(120, 30)
+        await until(pilot, lambda: len(shown_folder()) > len(narrow), app=app)
+        assert_laid_out(app.screen)
 
 
 @sync
