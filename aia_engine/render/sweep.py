@@ -46,7 +46,10 @@ def markdown(data: dict, stem: str, layout: dict) -> str:
             "figure (RLBench in CoppeliaSim, human teachers), shown where the paper has one for the "
             "same method, demonstrations and round, with ours minus it in percentage points in "
             "brackets; for AIA (Fig. 7) and the stage tables (Table II) "
-            "the paper does not say after how many rounds, so theirs sits beside our last round."
+            "the paper does not say after how many rounds, so theirs sits beside our last round. "
+            "Fig. 7's text quotes CEIL at 59% on push_button, which is Table I's CEIL after one "
+            "round (80% after three), so Fig. 7 may show one round of teaching: read AIA's paper "
+            "figure against our round 1 too (\"After each round\")."
         ),
         "",
     ]

@@ -3,8 +3,9 @@
 The paper reports one protocol (RLBench in CoppeliaSim, human teachers, 20 demonstrations
 unless a column says otherwise), so a figure is put beside ours only when the demonstrations
 match: BC-N at round 0 (Table I); CEIL after rounds 1-3 (Table I); AIA after its last round
-(Fig. 7 as quoted in the text, which does not say after how many rounds); the cumulative stage
-rates of BC-20, CEIL and AIA (Table II, which does not say either).
+(Fig. 7 as quoted in the text, which does not say after how many rounds; its CEIL on push_button,
+59%, is Table I's after one round, so it may be one); the cumulative stage rates of BC-20, CEIL
+and AIA (Table II, which does not say either).
 """
 
 from __future__ import annotations
