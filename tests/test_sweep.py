@@ -771,6 +771,47 @@ def test_report_sets_teaching_against_more_demonstrations(tmp_path):
     assert "## Teaching against more demonstrations" not in (tmp_path / "out2" / "demo.md").read_text()
 
 
+def test_report_sets_each_variant_against_aias_own_setting(tmp_path):
+    # Fig. 6b's question: aia-trunc-10 is AIA's setting (its results copied from the aia
+    # cells); every other variant is set against it, paired by seed.
+    finals = {"aia-trunc-0": [0.2, 0.3, 0.4], "aia-trunc-10": [0.5, 0.6, 0.7], "aia-trunc-15": [0.5, 0.7, 0.6]}
+    cells = []
+    for method, rates in finals.items():
+        for seed, final in enumerate(rates):
+            cell = {"id": f"push_button/{method}/s{seed}", "task": "push_button", "method": method,
+                    "seed": seed, "settings": {"demos": 20, "eval_episodes": 50, "rounds": 1}}
+            cells.append(cell)
+            rounds = [{"round": r, "success_rate": v, "stage_names": STAGES, "stage_rates": [1.0, v, v],
+                       "eval_episodes": 50} for r, v in enumerate([0.3, final])]
+            result = {**cell, "rounds": rounds, "final_round": 1}
+            if method == "aia-trunc-10":
+                result["same_configuration_as"] = f"push_button/aia/s{seed}"
+            (tmp_path / "cells" / cell["id"]).mkdir(parents=True)
+            (tmp_path / "cells" / cell["id"] / "result.json").write_text(json.dumps(result))
+    (tmp_path / "sweeps").mkdir()
+    (tmp_path / "sweeps" / "fig6b.json").write_text(json.dumps({"name": "fig6b", "cells": cells}))
+    page = collect_pages([tmp_path])[0]
+    data = aggregate(page, None)
+    assert [(c["a"], c["b"]) for c in data["against_aia"]] == [
+        ("aia-trunc-0", "aia-trunc-10"), ("aia-trunc-15", "aia-trunc-10"),
+    ]
+    low, high = data["against_aia"]
+    assert low["differences"] == pytest.approx([-0.3, -0.3, -0.3])
+    assert high["differences"] == pytest.approx([0.0, 0.1, -0.1]) and high["mean_difference"] == pytest.approx(0)
+    write_report([page], tmp_path / "out", None)
+    text = (tmp_path / "out" / "fig6b.md").read_text()
+    assert "each variant minus aia-trunc-10 (AIA's own setting" in text
+    assert "| push_button | aia-trunc-0 | 30% | 60% | -30 | -30, -30, -30 |" in text
+    assert text.split("| push_button | aia-trunc-0 |")[1].split("\n")[0].endswith("| worse than AIA's setting |")
+    assert "| push_button | aia-trunc-15 | 60% | 60% | +0 | +0, +10, -10 |" in text
+    assert "| no difference to tell at 3 seeds |" in text.split("| push_button | aia-trunc-15 | 60% | 60%")[1].split("\n")[0]
+    # A sweep with AIA itself (Table II, Fig. 7) and none of its settings renamed has no such section.
+    synthetic_sweep(tmp_path / "t2")
+    assert aggregate(collect_pages([tmp_path / "t2"])[0], None)["against_aia"] == []
+    write_report(collect_pages([tmp_path / "t2"]), tmp_path / "out2", None)
+    assert "## Against AIA's own setting" not in (tmp_path / "out2" / "demo.md").read_text()
+
+
 def test_report_escapes_text_and_its_svgs_are_well_formed(tmp_path):
     name = 'x<y>&"z"'
     synthetic_sweep(tmp_path, name=name, description="a <b>bold</b> | [link](http://e) *claim*")

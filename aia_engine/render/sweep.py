@@ -57,6 +57,8 @@ def markdown(data: dict, stem: str, layout: dict) -> str:
     lines += ["", f"![success heatmap]({stem}-heatmap.svg)", ""]
     if data["aia_vs_ceil"]:
         lines += _comparison(data["aia_vs_ceil"])
+    if data.get("against_aia"):
+        lines += _against_aia_table(data)
     if data.get("teaching_gains"):
         lines += _gains_table(data)
     if data.get("teaching_vs_demos"):
@@ -119,6 +121,19 @@ def _seeds(n: int) -> str:
     return f"{n} seed{'s' if n > 1 else ''}"
 
 
+def _paired_figures(c: dict, better: str, worse: str) -> tuple[list[str], str]:
+    """A paired comparison's mean difference, per-seed differences and interval as table
+    cells, and its verdict in words."""
+    n, (lo, hi) = len(c["seeds"]), c["interval95"]
+    verdict = {1: better, -1: worse}.get(_clear_sign(n, lo, hi), f"no difference to tell at {_seeds(n)}")
+    figures = [
+        points(c["mean_difference"]),
+        ", ".join(points(d) for d in c["differences"]),
+        f"{points(lo)} to {points(hi)}" if n > 1 else "–",
+    ]
+    return figures, verdict
+
+
 def _comparison(comparisons: list[dict]) -> list[str]:
     lines = [
         "## AIA against CEIL",
@@ -144,21 +159,38 @@ def _comparison(comparisons: list[dict]) -> list[str]:
     return lines + [""]
 
 
+def _against_aia_table(data: dict) -> list[str]:
+    """Each alternative against AIA's own setting: what an ablation figure asks."""
+    tasks, labels = data["tasks"], data["labels"]
+    reference = data["against_aia"][0]["b"]
+    rows = []
+    for c in sorted(data["against_aia"], key=lambda c: (tasks.index(c["task"]), labels.index(c["a"]))):
+        figures, verdict = _paired_figures(c, "better than AIA's setting", "worse than AIA's setting")
+        rows.append([c["task"], c["a"], percent(c["a_mean"]), percent(c["b_mean"]), *figures, verdict])
+    return [
+        "## Against AIA's own setting",
+        "",
+        f"After the last round, each variant minus {escape(reference)} (AIA's own setting, the "
+        "same configuration as `aia`, its results copied from AIA's cells), in percentage points, "
+        "paired by seed, with the interval as above: whether the paper's choice beats the "
+        "alternatives it was picked from.",
+        "",
+        table(
+            ["task", "variant", "success", reference, "difference", "by seed", "95% interval", "verdict"],
+            rows, 2,
+        ),
+        "",
+    ]
+
+
 def _gains_table(data: dict) -> list[str]:
     """Whether teaching beat not teaching: an operator's first question, which a success table
     answers only by comparing columns by eye."""
     tasks, labels = data["tasks"], data["labels"]
     rows = []
     for g in sorted(data["teaching_gains"], key=lambda g: (tasks.index(g["task"]), labels.index(g["label"]))):
-        n, (lo, hi) = len(g["seeds"]), g["interval95"]
-        verdict = {1: "better than not teaching", -1: "worse than not teaching"}.get(
-            _clear_sign(n, lo, hi), f"no difference to tell at {_seeds(n)}"
-        )
-        rows.append([
-            g["task"], g["label"], percent(g["round_0"]), percent(g["last_round"]),
-            points(g["mean_difference"]), ", ".join(points(d) for d in g["differences"]),
-            f"{points(lo)} to {points(hi)}" if n > 1 else "–", verdict,
-        ])
+        figures, verdict = _paired_figures(g, "better than not teaching", "worse than not teaching")
+        rows.append([g["task"], g["label"], percent(g["round_0"]), percent(g["last_round"]), *figures, verdict])
     return [
         "## What teaching added",
         "",
@@ -183,16 +215,13 @@ def _demonstrations_table(data: dict) -> list[str]:
         key=lambda c: (tasks.index(c["task"]), labels.index(c["a"]), labels.index(c["b"])),
     )
     for c in comparisons:
-        n, (lo, hi) = len(c["seeds"]), c["interval95"]
-        verdict = {1: "teaching beat more demonstrations", -1: "more demonstrations beat teaching"}.get(
-            _clear_sign(n, lo, hi), f"no difference to tell at {_seeds(n)}"
+        figures, verdict = _paired_figures(
+            c, "teaching beat more demonstrations", "more demonstrations beat teaching"
         )
         theirs = paper.get((c["task"], c["a"])), paper.get((c["task"], c["b"]))
         rows.append([
             c["task"], f"{c['a']} ({c['a_demos']}) − {c['b']}",
-            percent(c["a_mean"]), percent(c["b_mean"]),
-            points(c["mean_difference"]), ", ".join(points(d) for d in c["differences"]),
-            f"{points(lo)} to {points(hi)}" if n > 1 else "–",
+            percent(c["a_mean"]), percent(c["b_mean"]), *figures,
             points((theirs[0] - theirs[1]) / 100) if None not in theirs else "–", verdict,
         ])
     return [

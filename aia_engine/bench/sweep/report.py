@@ -171,6 +171,7 @@ def aggregate(page: Page, paper: dict | None) -> dict:
         ),
         "rows": rows,
         "aia_vs_ceil": compare_labels(page, labels, "aia", "ceil"),
+        "against_aia": against_aia_setting(page, labels, order),
         "teaching_gains": teaching_gains(page, labels),
         "teaching_vs_demos": teaching_against_demonstrations(page, labels),
     }
@@ -243,6 +244,32 @@ def compare_labels(page: Page, labels: dict[str, str], a: str, b: str) -> list[d
             }
         )
     return out
+
+
+def aia_setting_label(page: Page, labels: dict[str, str]) -> str | None:
+    """The label whose cells are AIA's own setting under another name (``aia-trunc-10`` in
+    Fig. 6b): the sweep copied their results from ``aia`` cells, as ``same_configuration_as``
+    records; ``None`` where no label is."""
+    for c in page.manifest["cells"]:
+        source = (page.results.get(c["id"]) or {}).get("same_configuration_as", "")
+        if c["method"] != "aia" and source.split("/")[1:2] == ["aia"]:
+            return labels[c["id"]]
+    return None
+
+
+def against_aia_setting(page: Page, labels: dict[str, str], order: list[str]) -> list[dict]:
+    """Per task, each other label after its last round minus AIA's own setting, paired by seed:
+    an ablation's question, whether the paper's choice beats the alternatives it was picked
+    from."""
+    reference = aia_setting_label(page, labels)
+    if reference is None:
+        return []
+    return [
+        comparison
+        for label in order
+        if label != reference
+        for comparison in compare_labels(page, labels, label, reference)
+    ]
 
 
 def _paired(pairs: list[tuple[dict, dict]]) -> tuple[list[float], float, float, float]:
