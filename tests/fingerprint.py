@@ -2,8 +2,12 @@
 digests of every checkpoint tensor, every recorded episode array and every evaluation record.
 
 ``tests/test_refactor_identity.py`` runs both and compares them with ``tests/data/fingerprint.json``.
-When a change is *meant* to change results (a method, a task, the physics), rewrite the
-reference with ``python tests/fingerprint.py --write`` and say so in the commit.
+The last bits hang on the instruction sets the CPU kernels are chosen for (torch's AVX2 or
+AVX512 convolutions, numpy's SIMD loops): the file keeps one reference per such host, under
+``host_signature()``. When a change is *meant* to change results (a method, a task, the
+physics), rewrite this host's reference with ``python tests/fingerprint.py --write``, drop the
+others (``--only-this-host``) and say so in the commit; ``--write`` on another kind of host,
+at a commit whose results are known good, adds its reference.
 """
 
 from __future__ import annotations
@@ -75,6 +79,21 @@ def one_training_thread() -> None:
     torch.set_num_threads = pinned
 
 
+def host_signature() -> str:
+    """The instruction sets that decide a result's last bits: torch's CPU capability and the
+    SIMD targets numpy dispatches to on this CPU."""
+    import torch
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    simd = "+".join(name for name in __cpu_dispatch__ if __cpu_features__.get(name)) or "baseline"
+    return f"torch {torch.backends.cpu.get_cpu_capability()}, numpy {simd}"
+
+
+def load_references() -> dict[str, dict]:
+    """Host signature -> reference fingerprint."""
+    return json.loads(REFERENCE.read_text())["hosts"]
+
+
 def fingerprint(work: Path) -> dict:
     """Run the tiny session and the one-cell sweep under ``work`` and fingerprint both."""
     from aia_engine.cli import main
@@ -97,13 +116,16 @@ def fingerprint(work: Path) -> dict:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--write", action="store_true", help=f"rewrite {REFERENCE}")
+    parser.add_argument("--write", action="store_true", help=f"write this host's reference into {REFERENCE}")
+    parser.add_argument("--only-this-host", action="store_true", help="with --write, drop the other hosts' references")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         found = fingerprint(Path(tmp))
-    text = json.dumps(found, indent=1, sort_keys=True) + "\n"
+    host = host_signature()
     if args.write:
-        REFERENCE.write_text(text)
-        print(f"wrote {REFERENCE}")
+        hosts = {} if args.only_this_host or not REFERENCE.exists() else load_references()
+        hosts[host] = found
+        REFERENCE.write_text(json.dumps({"hosts": hosts}, indent=1, sort_keys=True) + "\n")
+        print(f"wrote the reference of {host} into {REFERENCE} ({len(hosts)} host(s))")
     else:
-        sys.stdout.write(text)
+        sys.stdout.write(json.dumps({"hosts": {host: found}}, indent=1, sort_keys=True) + "\n")
