@@ -80,13 +80,10 @@ def one_training_thread() -> None:
 
 
 def host_signature() -> str:
-    """The instruction sets that decide a result's last bits: torch's CPU capability and the
-    SIMD targets numpy dispatches to on this CPU."""
-    import torch
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    """The instruction sets that decide a result's last bits (aia_engine.data.host)."""
+    from aia_engine.data.host import host_description, kernel_signature
 
-    simd = "+".join(name for name in __cpu_dispatch__ if __cpu_features__.get(name)) or "baseline"
-    return f"torch {torch.backends.cpu.get_cpu_capability()}, numpy {simd}"
+    return kernel_signature(host_description())
 
 
 def load_references() -> dict[str, dict]:

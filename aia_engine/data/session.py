@@ -40,6 +40,7 @@ from aia_engine import __version__, limits
 from aia_engine.data.atomic import (
     TMP_MARK, DiskFullError, fsync_dir, is_disk_full, process_alive, temporary_owner, write_bytes_atomic,
 )
+from aia_engine.data.host import host_description
 from aia_engine.data.journal import Journal, read_journal
 from aia_engine.data.safe_paths import NotRegularFileError, read_regular
 from aia_engine.errors import AiaError
@@ -368,6 +369,7 @@ class Session:
             "method": method_config,
             "teacher": teacher_config,
             "versions": versions(),
+            "host": host_description(),
         }
         tmp = path.with_name(f"{path.name}{TMP_MARK}{os.getpid()}")
         try:
@@ -377,7 +379,7 @@ class Session:
             for sub in WORK_DIRS:
                 os.mkdir(tmp / sub)
             write_bytes_atomic(tmp / DESCRIPTION, (json.dumps(description, indent=2) + "\n").encode())
-            Journal(tmp / JOURNAL).append("created", spec=spec.as_dict())
+            Journal(tmp / JOURNAL).append("created", spec=spec.as_dict(), host=description["host"])
             for sub in WORK_DIRS:
                 fsync_dir(tmp / sub)
             fsync_dir(tmp)
