@@ -9,6 +9,7 @@ import numpy as np
 
 from aia_engine.bench.compare import write_comparison
 from aia_engine.render import csv, html, markdown
+from aia_engine.render.numbers import points
 from aia_engine.render.svg import Axes, coord
 
 
@@ -92,3 +93,9 @@ def test_a_half_block_picture_keeps_the_aspect_and_measures_its_width():
     lines = capture.get().splitlines()
     assert len(lines) == 6 and all(line.startswith("\u2580" * 16 + "  ") for line in lines)
     assert lines[0].rstrip().endswith("label")
+
+
+def test_points_are_signed_whole_points_and_a_difference_of_nothing_is_plus_zero():
+    assert [points(v) for v in (0.3, -0.06, 0.004, -0.004)] == ["+30", "-6", "+0", "+0"]
+    assert points((-0.18 + 0.18 - 1e-17) / 2) == "+0"  # the mean of two seeds that cancel
+    assert points(0.125) == "+12" and points(0.135) == "+14"  # halves to even, as format does

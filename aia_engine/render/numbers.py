@@ -17,8 +17,9 @@ def interval(bounds) -> str:
 
 
 def points(value: float) -> str:
-    """A difference of rates in percentage points, signed: 0.3 -> "+30"."""
-    return f"{100 * value:+.0f}"
+    """A difference of rates in percentage points, signed: 0.3 -> "+30"; a difference that
+    rounds to nothing is "+0", never "-0" (the mean of -0.18 and +0.18 in floating point)."""
+    return f"{round(100 * value):+d}"
 
 
 def number(value, digits: int = 2) -> str:
