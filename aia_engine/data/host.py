@@ -12,6 +12,8 @@ from __future__ import annotations
 import platform
 from pathlib import Path
 
+from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
 
 def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
     """The CPU's model name as the kernel reports it, else what ``platform`` knows."""
@@ -27,8 +29,6 @@ def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
 
 def numpy_simd() -> list[str]:
     """The SIMD targets numpy dispatches to on this CPU (beyond its baseline)."""
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-
     return [name for name in __cpu_dispatch__ if __cpu_features__.get(name)]
 
 
