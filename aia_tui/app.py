@@ -7,7 +7,9 @@ engine, reading sessions, encoding frames) runs in workers that report back by m
 
 from __future__ import annotations
 
+import asyncio
 import os
+import signal
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -35,6 +37,7 @@ from aia_tui.components.start import StartScreen
 from aia_tui.components.teach import TeachScreen
 from aia_tui.graphics import check_mode
 from aia_tui.graphics.detect import Capabilities, choose_mode, next_mode, query_terminal
+from aia_tui.hangup import CHECK_INTERVAL_S, HANGUP_STATUS, HangupSafeDriver, detach_terminal, hung_up
 from aia_tui.messages import EngineStartFailed, EngineStarted
 from aia_tui.safe_text import plain
 from aia_tui.settings import (
@@ -94,7 +97,7 @@ class AiaApp(App[int]):
         """``start``: the options of a session to start at once (else the start screen opens);
         ``review``: open the review screen (on a session when given a path); ``resume``: continue
         that session at once."""
-        super().__init__()
+        super().__init__(driver_class=HangupSafeDriver)
         self.start_options, self.review_target, self.resume_target = start, review, resume
         self.current_session: str | None = None  # the session being taught, until it finishes
         self.engine_died = False
@@ -109,6 +112,8 @@ class AiaApp(App[int]):
         self.catalog_loader = catalog_loader
         self.client = None
         self.failed = False
+        self.terminal_gone = False  # the terminal hung up: the app ends without a word
+        self.terminal_fds: list[int] = []  # the terminal's descriptors, once watched
         themes, self.theme_problems = read_themes(theme_dirs or [INSTALLED_THEMES, CHECKOUT_THEMES, config_dir() / "themes"])
         for t in themes:
             self.register_theme(t)
@@ -157,6 +162,33 @@ class AiaApp(App[int]):
                 self.start_session(self.start_options)
         self._check_size()
         self.size_checked = True
+        self._watch_terminal()
+
+    def _watch_terminal(self) -> None:
+        """End the app when its terminal hangs up, by SIGHUP or found dead (aia_tui.hangup)."""
+        stdin = sys.__stdin__
+        if self.is_headless or stdin is None or not stdin.isatty():
+            return
+        fd = stdin.fileno()
+        self.terminal_fds = [f for f in (0, 1, 2) if os.isatty(f)]
+        stream = getattr(self._driver, "stream", None)
+        asyncio.get_running_loop().add_signal_handler(signal.SIGHUP, self.hang_up)
+        self.set_interval(CHECK_INTERVAL_S,
+                          lambda: (hung_up(fd) or getattr(stream, "failed", False)) and self.hang_up())
+
+    def hang_up(self) -> None:
+        """The terminal is gone: stop the engine as a confirmed quit does (every saved episode
+        stays; the session can be resumed) and exit with the status SIGHUP would have left."""
+        if self.terminal_gone:
+            return
+        self.terminal_gone = True
+        detach_terminal(self.terminal_fds)
+        if self.client is not None and self.client.alive:
+            try:
+                self.client.quit()
+            except Exception:  # already gone: nothing to stop
+                pass
+        self.exit(HANGUP_STATUS)
 
     def watch_theme(self, name: str) -> None:
         if self.settings.theme != name:
@@ -358,7 +390,7 @@ def run_app(app: AiaApp, **run_options) -> int:
     # A crash of the app leaves its status in return_code (Textual prints the traceback);
     # a deliberate exit after a failure gives it as the result.
     code = int(app.return_code or 0) or int(result or 0)
-    if code:
+    if code and not app.terminal_gone:  # a hung-up terminal has nobody left to read it
         print(farewell(app), file=sys.stderr)
     return code
 

@@ -638,6 +638,18 @@ async def test_quit_asks_first_and_stops_the_engine(root, tmp_path):
 
 
 @sync
+async def test_a_terminal_that_hangs_up_stops_the_engine_without_asking(root, tmp_path):
+    app = make_app(root, tmp_path, start={"task": "pick_and_lift", "method": "aia"})
+    async with app.run_test(size=(100, 30)) as pilot:
+        client = await teach(pilot, app)
+        app.hang_up()
+        app.hang_up()  # SIGHUP and the dead terminal both seen: the engine is told once
+        await pilot.pause(0.1)
+    assert client.sent == [{"type": "quit"}]
+    assert app.return_value == 129 and app.terminal_gone
+
+
+@sync
 async def test_a_small_terminal_says_so(root, tmp_path):
     app = make_app(root, tmp_path)
     async with app.run_test(size=(70, 20)) as pilot:

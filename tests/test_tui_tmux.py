@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import os
 import re
+import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -25,13 +27,19 @@ ROOT = Path(__file__).parents[1]
 class Pane:
     """One tmux session running ``code`` (Python) in a terminal of ``size``."""
 
-    def __init__(self, tmp_path: Path, code: str, size: tuple[int, int]) -> None:
+    def __init__(self, tmp_path: Path, code: str, size: tuple[int, int], leader: str | None = None) -> None:
+        """``leader``: Python code run in the pane's place, the terminal's session leader, with
+        ``code`` as its first argument (else a shell runs ``code`` and echoes its exit status)."""
         self.name = f"aia-test-{os.getpid()}-{time.monotonic_ns()}"
         # a server of its own, so no other tmux user can disturb it (a short path: sockets allow 108 bytes)
         self.socket = Path(tempfile.gettempdir()) / f"{self.name}.sock"
         env = f"XDG_CONFIG_HOME={tmp_path} TERM=xterm-256color COLORTERM=truecolor"
         # COLUMNS/LINES from pytest's environment would override the pane's real size
-        command = f"cd {ROOT} && env -u COLUMNS -u LINES {env} {sys.executable} -c \"{code}\"; echo EXIT=$?; sleep 30"
+        python = f"env -u COLUMNS -u LINES {env} {sys.executable}"
+        if leader is None:
+            command = f"cd {ROOT} && {python} -c \"{code}\"; echo EXIT=$?; sleep 30"
+        else:
+            command = f"cd {ROOT} && exec {python} -c {shlex.quote(leader)} {shlex.quote(code)}"
         self.tmux("new-session", "-d", "-s", self.name, "-x", str(size[0]), "-y", str(size[1]), command)
 
     def tmux(self, *args: str) -> str:
@@ -86,8 +94,8 @@ def selected(styled: str, label: str, value: str) -> bool | None:
 def pane_factory(tmp_path):
     panes: list[Pane] = []
 
-    def make(code: str, size: tuple[int, int] = (120, 40)) -> Pane:
-        panes.append(Pane(tmp_path, code, size))
+    def make(code: str, size: tuple[int, int] = (120, 40), leader: str | None = None) -> Pane:
+        panes.append(Pane(tmp_path, code, size, leader))
         return panes[-1]
 
     yield make
@@ -145,3 +153,36 @@ def test_keys_in_one_read_keep_their_order_in_a_real_terminal(tmp_path, pane_fac
     pane.wait_for("Quit AIA Studio?")
     pane.keys("y")
     pane.wait_for("EXIT=0")
+
+
+# The app in the terminal's place, as `tmux new "aia"` or an SSH command runs it: SIGHUP reaches it.
+APP_LEADS = "import sys; exec(sys.argv[1])"
+# A parent in its place that outlives the hang-up, as make under `make run` does: it catches
+# SIGHUP (a handler, so the app starts with SIGHUP's default) and waits; nothing reaches the app.
+PARENT_WAITS = ("import signal, subprocess, sys; signal.signal(signal.SIGHUP, lambda *_: None); "
+                "subprocess.call([sys.executable, '-c', sys.argv[1]])")
+
+
+@pytest.mark.parametrize("leader", [APP_LEADS, PARENT_WAITS], ids=["app-leads", "parent-waits"])
+def test_the_app_ends_when_its_terminal_hangs_up(tmp_path, pane_factory, leader):
+    root = tmp_path / "sessions"
+    session = make_session(root, "hangup-session", rounds=1)
+    pid_file, status_file = tmp_path / "pid", tmp_path / "status"
+    pane = pane_factory(f"import os, sys; open({str(pid_file)!r}, 'w').write(str(os.getpid())); "
+                        f"from aia_tui.app import run_review; "
+                        f"code = run_review({str(session)!r}, sessions_dir={str(root)!r}, graphics='halfblock'); "
+                        f"open({str(status_file)!r}, 'w').write(str(code))", leader=leader)
+    pane.wait_for("Success per round", timeout=120)
+    pid = int(pid_file.read_text())
+    pane.close()  # the terminal goes away, as when an SSH link drops
+    try:
+        deadline = time.monotonic() + 60
+        while not status_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert status_file.exists(), "the app ran on after its terminal hung up"
+        assert status_file.read_text() == "129"  # ended by itself, with SIGHUP's status
+    finally:
+        try:
+            os.kill(pid, signal.SIGKILL)  # a failed check leaves no app spinning on a dead terminal
+        except ProcessLookupError:
+            pass
