@@ -22,7 +22,7 @@ from aia_engine.teach.methods import method, methods
 from aia_engine.teach.processing import build_training_set
 from aia_engine.teach.rollout import run_teaching_episode
 from aia_engine.teach.sessions import create_session
-from aia_engine.teach.simulated import PROFILES, SimulatedHuman
+from aia_engine.teach.simulated import PROFILES, SimulatedHuman, teacher_for
 
 TINY = ["--task", "push_button", "--rounds", "1", "--episodes-per-round", "2", "--demos", "2",
         "--eval-episodes", "2", "--workers", "1", "--pretrain-updates", "2", "--finetune-epochs", "1"]
@@ -110,6 +110,21 @@ def test_simulated_teacher_takes_over_when_the_agent_goes_wrong_and_releases_aft
     calm = run_teaching_episode(env, OracleAgent(env), SimulatedHuman(PROFILES["typical"]), seed=3)
     assert calm.success and (calm.source == Source.AGENT).all() and (calm.feedback == Feedback.GOOD).all()
     env.close()
+
+
+def test_a_proactive_teacher_demonstrates_the_whole_episode():
+    # In control from the first step, it must not let go after a correction's length: under
+    # the proactive protocol a release is ignored, and a teacher that stopped moving would leave
+    # the arm standing still to the step limit.
+    env = TaskEnv("push_button")
+    spec = SessionSpec(task="push_button", method="aia-proactive", teacher="typical")
+    teacher = teacher_for(spec)
+    assert teacher.demonstrates
+    ep = run_teaching_episode(env, AlwaysWrong(), teacher, seed=3, protocol="proactive")
+    env.close()
+    assert ep.success and ep.length < env.max_steps
+    assert (ep.source == Source.TEACHER).all() and (ep.feedback == Feedback.CORRECTION).all()
+    assert not teacher_for(replace(spec, method="aia")).demonstrates
 
 
 def test_method_weights_follow_the_paper_and_ceil(tmp_path):

@@ -154,11 +154,14 @@ def disagrees(agent: np.ndarray, oracle: np.ndarray, threshold: float) -> bool:
 
 
 class SimulatedHuman:
-    """A seeded human-like teacher; ``corrects=False`` gives evaluative feedback only."""
+    """A seeded human-like teacher; ``corrects=False`` gives evaluative feedback only;
+    ``demonstrates=True`` (the proactive protocol, in control from the first step) keeps
+    control to the episode's end instead of releasing it as a correction does."""
 
-    def __init__(self, profile: TeacherProfile, corrects: bool = True) -> None:
+    def __init__(self, profile: TeacherProfile, corrects: bool = True, demonstrates: bool = False) -> None:
         self.profile = profile
         self.corrects = corrects
+        self.demonstrates = demonstrates
         self.name = f"simulated-{profile.name}"
 
     def reset(self, env: TaskEnv, seed: int) -> None:
@@ -199,7 +202,8 @@ class SimulatedHuman:
         p = self.profile
         self.held += 1
         self.agreeing = 0 if agent_wrong else self.agreeing + 1
-        if self.held > p.min_hold_steps and (self.agreeing >= p.agree_steps or self.held > p.max_hold_steps):
+        if not self.demonstrates and self.held > p.min_hold_steps and (
+                self.agreeing >= p.agree_steps or self.held > p.max_hold_steps):
             self.streak, self.noticed_at = 0, None
             return [Release()]
         command = env.task.oracle()
@@ -224,4 +228,5 @@ def teacher_for(spec: SessionSpec, keyboard=None):
             raise KeyboardSessionError(
                 "this session is taught at the keyboard; continue it in the app: `aia teach`, then Resume")
         return keyboard
-    return SimulatedHuman(profile(spec.teacher), corrects=method(spec.method).protocol != "evaluative")
+    protocol = method(spec.method).protocol
+    return SimulatedHuman(profile(spec.teacher), corrects=protocol != "evaluative", demonstrates=protocol == "proactive")
