@@ -170,6 +170,7 @@ class AiaApp(App[int]):
         if self.is_headless or stdin is None or not stdin.isatty():
             return
         fd = stdin.fileno()
+        # taken now: once the terminal hangs up, isatty fails on it like every other ioctl
         self.terminal_fds = [f for f in (0, 1, 2) if os.isatty(f)]
         stream = getattr(self._driver, "stream", None)
         asyncio.get_running_loop().add_signal_handler(signal.SIGHUP, self.hang_up)
@@ -183,12 +184,17 @@ class AiaApp(App[int]):
             return
         self.terminal_gone = True
         detach_terminal(self.terminal_fds)
+        self._ask_engine_to_quit()
+        self.exit(HANGUP_STATUS)
+
+    def _ask_engine_to_quit(self) -> None:
+        """Tell a running engine to stop at its next safe point (the episode in progress goes;
+        everything saved stays)."""
         if self.client is not None and self.client.alive:
             try:
                 self.client.quit()
             except Exception:  # already gone: nothing to stop
                 pass
-        self.exit(HANGUP_STATUS)
 
     def watch_theme(self, name: str) -> None:
         if self.settings.theme != name:
@@ -358,11 +364,7 @@ class AiaApp(App[int]):
 
         def answered(yes: bool | None) -> None:
             if yes:
-                if self.client is not None and self.client.alive:
-                    try:
-                        self.client.quit()
-                    except Exception:  # already gone: nothing to stop
-                        pass
+                self._ask_engine_to_quit()
                 self.exit(1 if self.failed else 0)
 
         self.push_screen(QuitScreen(detail), answered)
