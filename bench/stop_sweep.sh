@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Stop a run of bench/sweep_by_seed.sh and commit what it has done, so that a run on a fresh disk
 # loses nothing: the cells it finished into the archive, with the reports and the cost, and the
-# unfinished cells and bases as docs/results/unfinished.tar.gz (`aia bench pack`; a base's
+# unfinished cells and bases as docs/results/unfinished-SHA.tar.gz (`aia bench pack`; a base's
 # pre-training resumes from its last checkpoint, minutes old), in one commit.
 #
 #   bench/stop_sweep.sh ../sweep-SHA
@@ -22,6 +22,7 @@ DIR=${SWEEP_DIR:-$MAIN/../sweeps/run}
 LOG=$DIR/by_seed.log
 # shellcheck source=bench/sweep_lib.sh
 . "$LIB"
+PACK=$MAIN/$(pack_of "$SHA")
 PID=$(cat "$DIR/runner.pid" 2>/dev/null) || { echo "$0: $DIR has no runner.pid: no run to stop there" >&2; exit 2; }
 if kill -0 "$PID" 2>/dev/null; then
   kill -TERM -- "-$PID" 2>/dev/null || kill -TERM "$PID"

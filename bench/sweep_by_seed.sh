@@ -17,10 +17,10 @@
 # script run from elsewhere needs bench/sweep_lib.sh beside it.
 #
 # Where the disk does not outlive a working session, bench/stop_sweep.sh stops the run and
-# commits what it finished and, as docs/results/unfinished.tar.gz, what it has not (`aia bench
-# pack`); a run into a SWEEP_DIR with no sessions unpacks it first, and the first commit of new
-# results removes it (units run in order: the unit it carried is then done; a unit found done
-# keeps it).
+# commits what it finished and, as docs/results/unfinished-SHA.tar.gz, what it has not (`aia
+# bench pack`); a run into a SWEEP_DIR with no sessions unpacks its own commit's pack first, and
+# the first commit of new results removes it (units run in order: the unit it carried is then
+# done; a unit found done keeps it). A pack of another commit's sweep is left alone.
 set -u
 if [ $# -lt 3 ]; then
   echo "usage: $0 WORKTREE PRESETS SEEDS [TASKS]  (e.g. $0 ../sweep-902c82c \"table2 table1\" \"0 1 2\")" >&2
@@ -34,7 +34,7 @@ SEEDS=$3
 LIB=$(dirname "$0")/sweep_lib.sh
 [ -f "$LIB" ] || { echo "$0: $LIB is missing: copy bench/sweep_lib.sh beside this script" >&2; exit 2; }
 # shellcheck source=bench/sweep_lib.sh
-. "$LIB"  # RESULTS, ARCHIVE, PACK, ARCHIVER of this checkout; its functions need DIR, SHA, LOG
+. "$LIB"  # RESULTS, ARCHIVE, ARCHIVER of this checkout, pack_of; its functions need DIR, SHA, LOG
 [ -x "$ARCHIVER" ] || { echo "$0: this checkout has no .venv: run \`make .venv/.installed\` first" >&2; exit 2; }
 if [ -n "$(git -C "$WT" status --porcelain --untracked-files=no)" ]; then
   echo "$0: $WT has uncommitted changes: a sweep runs only committed code" >&2
@@ -53,6 +53,7 @@ for P in $PRESETS; do  # every preset is checked before the hours start
   (preset_tasks "${P%@seed}" > /dev/null) || { echo "$0: $WT cannot run preset ${P%@seed}" >&2; exit 2; }
 done
 SHA=$(git -C "$WT" rev-parse --short HEAD)
+PACK=$MAIN/$(pack_of "$SHA")
 DIR=${SWEEP_DIR:-$MAIN/../sweeps/run}
 LOG=$DIR/by_seed.log
 export AIA_CACHE_DIR=${AIA_CACHE_DIR:-$DIR/cache}
@@ -82,7 +83,7 @@ for SPEC in $PRESETS; do
       # Nothing new: a unit an earlier run finished. A pack stays for the unit it carries.
       stage $RESULT_PATHS || continue
       COMMIT=$RESULT_PATHS
-      if git -C "$MAIN" cat-file -e HEAD:docs/results/unfinished.tar.gz 2> /dev/null; then
+      if git -C "$MAIN" cat-file -e "HEAD:$(pack_of "$SHA")" 2> /dev/null; then
         # New results: the pack's unit has landed (units run in order, and its unit was the one
         # in progress), so the pack goes in the same commit.
         rm -f "$PACK"

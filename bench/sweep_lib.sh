@@ -4,8 +4,13 @@
 
 RESULTS=$MAIN/docs/results
 ARCHIVE=$RESULTS/archive
-PACK=$RESULTS/unfinished.tar.gz
 ARCHIVER=$MAIN/.venv/bin/aia
+
+# The pack of the sweep at commit $1, relative to the checkout: one per commit, so that sweeps at
+# two commits, stopped in turn, never take or overwrite each other's unfinished cells.
+pack_of() {
+  printf 'docs/results/unfinished-%s.tar.gz' "$1"
+}
 
 # The sweep's finished cells into the archive, each naming SHA, then the reports and the cost
 # beside it: this checkout's archiver, reporter and cost (the archive keeps the journals that

@@ -359,14 +359,18 @@ def runner_repos(finished: Path, tmp_path: Path) -> tuple[Path, Path, Path]:
 def test_the_runner_keeps_a_pack_through_units_found_done_and_removes_it_with_new_results(tiny_local, tmp_path):
     """bench/sweep_by_seed.sh on the tiny sweep: a unit that an earlier run finished makes no
     commit and leaves the pack; the unit that lands new results commits them and the pack's
-    removal together. PRESET@seed runs a seed's tasks as one unit, titled by the seed."""
+    removal together, and leaves the pack of a sweep at another commit as it is. PRESET@seed
+    runs a seed's tasks as one unit, titled by the seed."""
     toml, finished, _ = tiny_local
     checkout, worktree, directory = runner_repos(finished, tmp_path)
+    sha = git(worktree, "rev-parse", "--short", "HEAD").strip()
     results = checkout / "docs" / "results"
+    pack, others = f"docs/results/unfinished-{sha}.tar.gz", "docs/results/unfinished-0123abc.tar.gz"
     assert main(["bench", "archive", str(directory), "--out", str(results / "archive"), "--commit", "abc1234"]) == 0
     assert main(["bench", "report", str(results / "archive"), "--out", str(results)]) == 0
     assert main(["bench", "cost", str(results / "archive"), "--json", str(results / "sweep_cost.json")]) == 0
-    (results / "unfinished.tar.gz").write_bytes(b"the unit in progress")
+    (checkout / pack).write_bytes(b"the unit in progress")
+    (checkout / others).write_bytes(b"another sweep's unit in progress")
     git(checkout, "add", "docs")
     git(checkout, "commit", "-q", "-m", "results so far, and a pack")
 
@@ -379,19 +383,19 @@ def test_the_runner_keeps_a_pack_through_units_found_done_and_removes_it_with_ne
     commits = git(checkout, "rev-list", "--count", "HEAD")
     run(str(toml))  # every cell is in the archive: the unit is found done
     assert git(checkout, "rev-list", "--count", "HEAD") == commits
-    assert git(checkout, "ls-files", "docs/results/unfinished.tar.gz").strip()
-    assert (results / "unfinished.tar.gz").is_file() and not git(checkout, "status", "--porcelain", "--untracked-files=no")
+    assert git(checkout, "ls-files", pack).strip()
+    assert (checkout / pack).is_file() and not git(checkout, "status", "--porcelain", "--untracked-files=no")
     bc = next(c for c in load_sweep(str(toml)).cells if c.method == "bc")
     git(checkout, "rm", "-q", f"docs/results/archive/cells/{bc.id}/result.json")
     git(checkout, "commit", "-q", "-m", "one result less")
     SweepStore(directory).result_path(bc.id).unlink()
     run(f"{toml}@seed")  # BC's cell runs again: new results, and the pack goes with them
-    sha = git(worktree, "rev-parse", "--short", "HEAD").strip()
     assert git(checkout, "log", "-1", "--format=%s") == f"results: tiny, seed 0, at {sha}, with the reports\n"
     changed = git(checkout, "show", "--name-status", "--format=", "HEAD").splitlines()
-    assert "D\tdocs/results/unfinished.tar.gz" in changed
+    assert f"D\t{pack}" in changed and not any(others in line for line in changed)
     assert f"A\tdocs/results/archive/cells/{bc.id}/result.json" in changed
-    assert not (results / "unfinished.tar.gz").exists() and not git(checkout, "status", "--porcelain", "--untracked-files=no")
+    assert not (checkout / pack).exists() and not git(checkout, "status", "--porcelain", "--untracked-files=no")
+    assert (checkout / others).read_bytes() == b"another sweep's unit in progress"
     assert "seed 0: start at" in (directory / "by_seed.log").read_text()
 
 
@@ -428,8 +432,8 @@ def test_stopping_a_sweep_commits_what_it_finished_and_packs_the_rest(tiny_local
     bc = next(c for c in load_sweep(str(toml)).cells if c.method == "bc")
     assert f"A\tdocs/results/archive/cells/{bc.id}/result.json" in changed
     assert f"A\tdocs/results/archive/cells/{ceil.id}/result.json" not in changed
-    assert "A\tdocs/results/unfinished.tar.gz" in changed and "A\tdocs/results/sweep_cost.json" in changed
-    with tarfile.open(checkout / "docs" / "results" / "unfinished.tar.gz") as tar:
+    assert f"A\tdocs/results/unfinished-{sha}.tar.gz" in changed and "A\tdocs/results/sweep_cost.json" in changed
+    with tarfile.open(checkout / "docs" / "results" / f"unfinished-{sha}.tar.gz") as tar:
         carried = json.load(tar.extractfile("carried.json"))
     assert carried["commit"] == sha and carried["dirs"] == [f"cells/{ceil.id}"]
     assert not git(checkout, "status", "--porcelain", "--untracked-files=no")
