@@ -112,15 +112,18 @@ def test_simulated_teacher_takes_over_when_the_agent_goes_wrong_and_releases_aft
     env.close()
 
 
-def test_a_proactive_teacher_demonstrates_the_whole_episode():
+@pytest.mark.parametrize("task, seed", [("push_button", 3), ("take_lid_off_saucepan", 1_000_000_000)])
+def test_a_proactive_teacher_demonstrates_the_whole_episode(task, seed):
     # In control from the first step, it must not let go after a correction's length: under
     # the proactive protocol a release is ignored, and a teacher that stopped moving would leave
-    # the arm standing still to the step limit.
-    env = TaskEnv("push_button")
-    spec = SessionSpec(task="push_button", method="aia-proactive", teacher="typical")
+    # the arm standing still to the step limit. Nor may its noise outlast its transition: with
+    # noise to the end the hand never slowed below the oracle's settle speed above the lid's
+    # knob, and hovered there to the step limit.
+    env = TaskEnv(task)
+    spec = SessionSpec(task=task, method="aia-proactive", teacher="typical")
     teacher = teacher_for(spec)
     assert teacher.demonstrates
-    ep = run_teaching_episode(env, AlwaysWrong(), teacher, seed=3, protocol="proactive")
+    ep = run_teaching_episode(env, AlwaysWrong(), teacher, seed=seed, protocol="proactive")
     env.close()
     assert ep.success and ep.length < env.max_steps
     assert (ep.source == Source.TEACHER).all() and (ep.feedback == Feedback.CORRECTION).all()

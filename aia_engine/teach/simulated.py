@@ -156,7 +156,9 @@ def disagrees(agent: np.ndarray, oracle: np.ndarray, threshold: float) -> bool:
 class SimulatedHuman:
     """A seeded human-like teacher; ``corrects=False`` gives evaluative feedback only;
     ``demonstrates=True`` (the proactive protocol, in control from the first step) keeps
-    control to the episode's end instead of releasing it as a correction does."""
+    control to the episode's end instead of releasing it as a correction does, and its noise
+    ends with its transition: a person driving the whole motion slows and stops with it, and
+    noise without end keeps the hand from ever settling where the task needs it still."""
 
     def __init__(self, profile: TeacherProfile, corrects: bool = True, demonstrates: bool = False) -> None:
         self.profile = profile
@@ -209,8 +211,9 @@ class SimulatedHuman:
         command = env.task.oracle()
         blend = min(1.0, self.held / max(1, p.transition_steps))
         dpos = blend * np.asarray(command.dpos) + (1.0 - blend) * recent_motion
-        scale = float(np.linalg.norm(command.dpos)) + 1e-3
-        dpos = dpos + self.rng.normal(0.0, p.command_noise * scale, 3)
+        if not self.demonstrates or self.held <= p.transition_steps:
+            scale = float(np.linalg.norm(command.dpos)) + 1e-3
+            dpos = dpos + self.rng.normal(0.0, p.command_noise * scale, 3)
         dyaw = blend * command.dyaw
         return [move(dpos, dyaw, command.gripper)]
 
