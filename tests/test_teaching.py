@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from aia_engine.aia import correction_segments
+from aia_engine.bench.oracle import run_oracle
 from aia_engine.cli import main
 from aia_engine.data.episode import load_episode
 from aia_engine.data.journal import read_journal
@@ -215,3 +216,21 @@ def test_resume_refuses_an_incompatible_version(tmp_path, capsys):
     assert main(["resume", str(path)]) == 1
     assert "schema 99" in capsys.readouterr().err
     assert (path / "journal.jsonl").read_bytes() == before
+
+
+def test_the_oracle_benchmark_measures_a_teachers_proactive_demonstrations(tmp_path):
+    env = TaskEnv("take_lid_off_saucepan", wrist_camera=False)
+    typical = SimulatedHuman(PROFILES["typical"], demonstrates=True)
+    length, ok, _ = run_oracle(env, 3, teacher=typical)
+    again = run_oracle(env, 3, teacher=SimulatedHuman(PROFILES["typical"], demonstrates=True))[0]
+    oracle_length, oracle_ok, _ = run_oracle(env, 3)
+    env.close()
+    assert ok and oracle_ok and length == again < env.max_steps
+    assert length != oracle_length  # the teacher's own steps (its transition, its noise), not the oracle's
+    out = tmp_path / "typical.json"
+    # benchmark seed 7: scenes apart from the 50 of benchmark seed 0 that docs/results report
+    assert main(["bench", "oracle", "--task", "push_button", "--episodes", "1", "--seed", "7",
+                 "--teacher", "typical", "--json", str(out)]) == 0
+    figures = json.loads(out.read_text())
+    assert figures["demonstrator"] == "typical" and figures["results"][0]["demonstrator"] == "typical"
+    assert figures["results"][0]["success_rate"] == 1.0 and figures["results"][0]["demo_seconds"] is None

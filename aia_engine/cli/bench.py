@@ -212,6 +212,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
                         help=f"1-{limits.MAX_EVAL_EPISODES}")
     oracle.add_argument("--seed", type=seed_int, default=0,
                         help="benchmark seed: picks held-out scenes no test or session uses")
+    oracle.add_argument("--teacher", type=teacher_name,
+                        help="a scripted teacher's proactive demonstrations instead of the oracle's own "
+                             "steps (expert, typical or novice)")
     oracle.add_argument("--json", help="also write the figures to this JSON file")
     oracle.set_defaults(func=Command("aia_engine.cli.bench_commands:cmd_bench_oracle"))
     _add_sweep_parsers(bench_sub)

@@ -60,10 +60,11 @@ def cmd_bench_oracle(args: argparse.Namespace) -> int:
         for task in tasks:
             bar = progress.add_task(task, total=args.episodes)
             reports.append(
-                check_oracle(task, args.episodes, args.seed, lambda: progress.advance(bar))
+                check_oracle(task, args.episodes, args.seed, lambda: progress.advance(bar), args.teacher)
             )
+    who = "Oracle" if args.teacher is None else f"The {args.teacher} teacher's proactive demonstrations"
     table = Table(
-        title=f"Oracle over {args.episodes} held-out scenes (benchmark seed {args.seed}; "
+        title=f"{who} over {args.episodes} held-out scenes (benchmark seed {args.seed}; "
         f"perturbed: {PERTURB_RANGE[0]}-{PERTURB_RANGE[1]} random actions first)",
         title_justify="left",
     )
@@ -73,10 +74,11 @@ def cmd_bench_oracle(args: argparse.Namespace) -> int:
         table.add_row(
             r.task, f"{r.success_rate:.0%}", f"{r.perturbed_success_rate:.0%}",
             f"{r.median_length:.0f}", str(r.min_length), str(r.max_length), str(r.max_steps),
-            f"{r.demo_seconds:.1f}",
+            "–" if r.demo_seconds is None else f"{r.demo_seconds:.1f}",
         )
     console.print(table)
-    _write_json(args.json, {"episodes": args.episodes, "seed": args.seed, "results": [r.as_dict() for r in reports]})
+    _write_json(args.json, {"episodes": args.episodes, "seed": args.seed, "demonstrator": args.teacher or "oracle",
+                            "results": [r.as_dict() for r in reports]})
     return 0
 
 
