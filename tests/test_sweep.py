@@ -273,6 +273,31 @@ def test_a_run_that_found_every_cell_done_leaves_the_archive_as_it_was(tiny_loca
     assert {p: p.read_bytes() for p in archive.rglob("*") if p.is_file()} == before
 
 
+def test_a_base_journal_in_the_archive_is_kept_when_another_sweep_made_the_base_again(
+    tiny_local, tmp_path, capsys
+):
+    toml, first, _ = tiny_local
+    archive, second = tmp_path / "archive", tmp_path / "second"
+    assert main(["bench", "archive", str(first), "--out", str(archive)]) == 0
+    bases = sorted(archive.glob("shared/*/*/journal.jsonl"))
+    assert bases
+    kept = {b: b.read_bytes() for b in bases}
+    # A second sweep made the same bases again (another host, another commit): other journals.
+    shutil.copytree(first, second, symlinks=True)
+    for base in bases:
+        remade = second / base.relative_to(archive).parent / "session" / "journal.jsonl"
+        lines = remade.read_bytes().splitlines(keepends=True)
+        remade.write_bytes(lines[0] + lines[0] + b"".join(lines[1:]))
+        assert remade.read_bytes() != kept[base]
+    assert main(["bench", "archive", str(second), "--out", str(archive)]) == 0
+    capsys.readouterr()
+    assert {b: b.read_bytes() for b in bases} == kept
+    # A base the archive lacks is still archived.
+    bases[0].unlink()
+    assert main(["bench", "archive", str(second), "--out", str(archive)]) == 0
+    assert bases[0].read_bytes() != kept[bases[0]]
+
+
 def test_a_pack_carries_the_unfinished_cells_and_bases_to_an_archive_that_resumes_them(
     tiny_local, tmp_path, capsys
 ):

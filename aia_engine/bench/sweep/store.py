@@ -131,20 +131,28 @@ class SweepStore:
 
         Each archived result names the commit of the code that computed it (``commit``): the one
         it already names, else the one the archive's copy names (a cell archived before keeps its
-        commit), else ``commit``, the commit of the code this sweep ran (see ``stamped``)."""
+        commit), else ``commit``, the commit of the code this sweep ran (see ``stamped``).
+
+        A base's journal already in the archive stays as it is: the cells archived before were
+        trained from that base, and another sweep that made the base again at the same path
+        (another host, another commit) must not rewrite their history or their cost."""
         as_is = [self.path / "runs.jsonl", *sorted((self.path / "sweeps").glob("*.json"))]
         journals = []  # each session's journal, kept in the folder that held the session
         for result in sorted((self.path / "cells").glob(f"**/{RESULT}")):
             as_is += [result, result.with_name("log.txt")]
             journals.append(result.parent / "session" / JOURNAL)
+        bases = set()
         for base in sorted((self.path / "shared").glob("*/*/session")):
             if (base / JOURNAL).is_file() and Session.open(base).state().finished:
-                journals.append(base / JOURNAL)
+                bases.add(base / JOURNAL)
+        journals += sorted(bases)
         places = [(source, source) for source in as_is] + [(j, j.parent.parent / JOURNAL) for j in journals]
         copied = []
         for source, place in places:
             if source.is_file():
                 target = Path(to) / place.relative_to(self.path)
+                if source in bases and target.is_file():
+                    continue
                 target.parent.mkdir(parents=True, exist_ok=True)
                 if source.name == RESULT:
                     data = stamped(source, target, commit)
