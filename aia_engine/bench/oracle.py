@@ -75,7 +75,7 @@ def run_oracle(
 
 def demonstrated_action(env: TaskEnv, teacher: SimulatedHuman) -> np.ndarray:
     """The teacher's command in control as a joint action, or holding still without one."""
-    still = np.append(np.zeros(7), env.robot.gripper_command).astype(np.float32)
+    still = env.hold_still_action()
     moves = [e for e in teacher.events(env, still, in_control=True) if isinstance(e, Move)]
     return env.command_action(moves[-1].dpos, moves[-1].dyaw, moves[-1].gripper) if moves else still
 

@@ -117,6 +117,11 @@ class TaskEnv:
         self.timings.ik = time.perf_counter() - t0
         return action
 
+    def hold_still_action(self) -> np.ndarray:
+        """No joint motion, the gripper kept as last commanded: a teacher in control without a
+        command holds the arm where it is."""
+        return np.append(np.zeros(7), self.robot.gripper_command).astype(np.float32)
+
     def command_action(self, dpos, dyaw: float, gripper: float) -> np.ndarray:
         """An operator's Cartesian command as a joint-delta action."""
         return self.robot.cartesian_to_action(np.asarray(dpos, dtype=float), dyaw, gripper)

@@ -21,8 +21,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
-
 from aia_engine.data.episode import Episode
 from aia_engine.data.labels import Feedback, Source
 from aia_engine.tasks.env import StepResult, TaskEnv
@@ -84,7 +82,7 @@ def run_teaching_episode(
             action = env.command_action(command.dpos, command.dyaw, command.gripper)
             source, label = Source.TEACHER, Feedback.CORRECTION
         elif in_control:
-            action = np.append(np.zeros(7), env.robot.gripper_command).astype(np.float32)
+            action = env.hold_still_action()
             source, label = Source.TEACHER, Feedback.IDLE
         else:
             action = agent_action
