@@ -53,7 +53,8 @@ for P in $PRESETS; do  # every preset is checked before the hours start
   (preset_tasks "${P%@seed}" > /dev/null) || { echo "$0: $WT cannot run preset ${P%@seed}" >&2; exit 2; }
 done
 SHA=$(git -C "$WT" rev-parse --short HEAD)
-PACK=$MAIN/$(pack_of "$SHA")
+PACKED=$(pack_of "$SHA")  # relative to the checkout, as git names it
+PACK=$MAIN/$PACKED
 DIR=${SWEEP_DIR:-$MAIN/../sweeps/run}
 LOG=$DIR/by_seed.log
 export AIA_CACHE_DIR=${AIA_CACHE_DIR:-$DIR/cache}
@@ -83,7 +84,7 @@ for SPEC in $PRESETS; do
       # Nothing new: a unit an earlier run finished. A pack stays for the unit it carries.
       stage $RESULT_PATHS || continue
       COMMIT=$RESULT_PATHS
-      if git -C "$MAIN" cat-file -e "HEAD:$(pack_of "$SHA")" 2> /dev/null; then
+      if git -C "$MAIN" cat-file -e "HEAD:$PACKED" 2> /dev/null; then
         # New results: the pack's unit has landed (units run in order, and its unit was the one
         # in progress), so the pack goes in the same commit.
         rm -f "$PACK"
