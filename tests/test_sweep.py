@@ -841,6 +841,34 @@ def test_report_sets_each_variant_against_aias_own_setting(tmp_path):
     assert "## Against AIA's own setting" not in (tmp_path / "out2" / "demo.md").read_text()
 
 
+def test_report_sets_each_teacher_against_aias_own_cells(tmp_path):
+    # The teacher comparison: the typical teacher's cells are AIA's own (no setting overridden,
+    # ids task/aia/sSEED), labelled by the teacher beside the expert's and novice's.
+    finals = {"expert": [0.6, 0.7, 0.8], "typical": [0.5, 0.6, 0.7], "novice": [0.1, 0.2, 0.3]}
+    cells = []
+    for teacher, rates in finals.items():
+        for seed, final in enumerate(rates):
+            own = teacher == "typical"
+            cell = {"id": f"push_button/aia/s{seed}" + ("" if own else f"-{teacher}"), "task": "push_button",
+                    "method": "aia", "seed": seed,
+                    "settings": {"demos": 20, "eval_episodes": 50, "rounds": 1, "teacher": teacher}}
+            cells.append(cell)
+            rounds = [{"round": r, "success_rate": v, "stage_names": STAGES, "stage_rates": [1.0, v, v],
+                       "eval_episodes": 50} for r, v in enumerate([0.3, final])]
+            (tmp_path / "cells" / cell["id"]).mkdir(parents=True)
+            (tmp_path / "cells" / cell["id"] / "result.json").write_text(
+                json.dumps({**cell, "rounds": rounds, "final_round": 1}))
+    (tmp_path / "sweeps").mkdir()
+    (tmp_path / "sweeps" / "teachers.json").write_text(json.dumps({"name": "teachers", "cells": cells}))
+    data = aggregate(collect_pages([tmp_path])[0], None)
+    assert [(c["a"], c["b"]) for c in data["against_aia"]] == [
+        ("aia (teacher expert)", "aia (teacher typical)"), ("aia (teacher novice)", "aia (teacher typical)"),
+    ]
+    expert, novice = data["against_aia"]
+    assert expert["differences"] == pytest.approx([0.1, 0.1, 0.1])
+    assert novice["differences"] == pytest.approx([-0.4, -0.4, -0.4])
+
+
 def test_report_escapes_text_and_its_svgs_are_well_formed(tmp_path):
     name = 'x<y>&"z"'
     synthetic_sweep(tmp_path, name=name, description="a <b>bold</b> | [link](http://e) *claim*")

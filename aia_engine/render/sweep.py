@@ -170,10 +170,11 @@ def _against_aia_table(data: dict) -> list[str]:
     return [
         "## Against AIA's own setting",
         "",
-        f"After the last round, each variant minus {escape(reference)} (AIA's own setting, the "
-        "same configuration as `aia`, its results copied from AIA's cells), in percentage points, "
-        "paired by seed, with the interval as above: whether the paper's choice beats the "
-        "alternatives it was picked from.",
+        f"After the last round, each variant minus {escape(reference)} (AIA's own setting: the "
+        "same configuration as `aia`, and AIA's own results), in percentage points, "
+        "paired by seed, with the interval as above: for an ablation, whether the paper's "
+        "choice beats the alternatives it was picked from; for the teachers, what a more or "
+        "less skilled teacher changes against the typical one.",
         "",
         table(
             ["task", "variant", "success", reference, "difference", "by seed", "95% interval", "verdict"],

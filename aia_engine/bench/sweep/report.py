@@ -247,12 +247,15 @@ def compare_labels(page: Page, labels: dict[str, str], a: str, b: str) -> list[d
 
 
 def aia_setting_label(page: Page, labels: dict[str, str]) -> str | None:
-    """The label whose cells are AIA's own setting under another name (``aia-trunc-10`` in
-    Fig. 6b): the sweep copied their results from ``aia`` cells, as ``same_configuration_as``
-    records; ``None`` where no label is."""
+    """The label whose cells are AIA's own setting under another name: ``aia-trunc-10`` in
+    Fig. 6b, whose results the sweep copied from ``aia`` cells (as ``same_configuration_as``
+    records), or ``aia (teacher typical)`` in the teacher comparison, whose cells are AIA's
+    own (``task/aia/sSEED``, no setting overridden) labelled by the setting that varies beside
+    them. ``None`` where no label is (AIA under its own name, as in Table II and Fig. 7)."""
     for c in page.manifest["cells"]:
         source = (page.results.get(c["id"]) or {}).get("same_configuration_as", "")
-        if c["method"] != "aia" and source.split("/")[1:2] == ["aia"]:
+        own = c["method"] == "aia" and c["id"] == f"{c['task']}/aia/s{c['seed']}"
+        if labels[c["id"]] != "aia" and (own or source.split("/")[1:2] == ["aia"]):
             return labels[c["id"]]
     return None
 
