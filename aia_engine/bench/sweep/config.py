@@ -109,10 +109,9 @@ class Cell:
 
     @property
     def id(self) -> str:
-        """``task/method/sSEED``, with a short hash of the overrides when there are any: stable
-        across sweeps and presets, so the same cell is never computed twice in one directory."""
-        stem = f"{self.task}/{self.method}/s{self.seed}"
-        return f"{stem}-{_digest(self.overrides)}" if self.overrides else stem
+        """Stable across sweeps and presets, so the same cell is never computed twice in one
+        directory (``cell_id``)."""
+        return cell_id(self.task, self.method, self.seed, self.overrides)
 
     @property
     def base(self) -> Base:
@@ -378,6 +377,13 @@ def _teaches(method_name: str) -> bool:
 
 def _is_int(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
+
+
+def cell_id(task: str, method: str, seed: int, overrides: dict | None = None) -> str:
+    """``task/method/sSEED``, with a short hash of the settings that differ from the protocol
+    when there are any."""
+    stem = f"{task}/{method}/s{seed}"
+    return f"{stem}-{_digest(overrides)}" if overrides else stem
 
 
 def _digest(data: dict, length: int = 8) -> str:

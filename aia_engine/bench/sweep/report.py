@@ -20,7 +20,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
-from aia_engine.bench.sweep.config import SETTINGS
+from aia_engine.bench.sweep.config import SETTINGS, cell_id
 from aia_engine.bench.sweep.paper import paper_stages, paper_success
 from aia_engine.bench.sweep.store import SweepStore
 from aia_engine.data.atomic import write_bytes_atomic
@@ -254,7 +254,7 @@ def aia_setting_label(page: Page, labels: dict[str, str]) -> str | None:
     them. ``None`` where no label is (AIA under its own name, as in Table II and Fig. 7)."""
     for c in page.manifest["cells"]:
         source = (page.results.get(c["id"]) or {}).get("same_configuration_as", "")
-        own = c["method"] == "aia" and c["id"] == f"{c['task']}/aia/s{c['seed']}"
+        own = c["id"] == cell_id(c["task"], "aia", c["seed"])
         if labels[c["id"]] != "aia" and (own or source.split("/")[1:2] == ["aia"]):
             return labels[c["id"]]
     return None
