@@ -289,9 +289,28 @@ def test_a_base_journal_in_the_archive_is_kept_when_another_sweep_made_the_base_
         lines = remade.read_bytes().splitlines(keepends=True)
         remade.write_bytes(lines[0] + lines[0] + b"".join(lines[1:]))
         assert remade.read_bytes() != kept[base]
+    from aia_engine.bench.sweep.cost import PHASES, sweep_costs
+
+    before = sweep_costs(archive)
     assert main(["bench", "archive", str(second), "--out", str(archive)]) == 0
     capsys.readouterr()
     assert {b: b.read_bytes() for b in bases} == kept
+    # The second sweep's journals are kept beside them, once however often it is archived, and
+    # the time it spent making the bases again counts in the cost.
+    again = {b: sorted((b.parent / "made-again").glob("*.jsonl")) for b in bases}
+    assert all(len(copies) == 1 for copies in again.values())
+    for base, (copy,) in again.items():
+        assert copy.read_bytes() == (second / base.relative_to(archive).parent / "session" / "journal.jsonl").read_bytes()
+    assert main(["bench", "archive", str(second), "--out", str(archive)]) == 0
+    assert {b: sorted((b.parent / "made-again").glob("*.jsonl")) for b in bases} == again
+    after = sweep_costs(archive)
+    made_again = [after["bases"][str(c.relative_to(archive / "shared").with_suffix(""))] for (c,) in again.values()]
+    assert len(after["bases"]) == len(before["bases"]) + len(bases)
+    assert after["made_again_seconds"] == pytest.approx(sum(sum(b[k] for k in PHASES) for b in made_again), abs=0.5)
+    assert after["made_again_seconds"] > 0 and before["made_again_seconds"] == 0
+    assert after["total_seconds"] == pytest.approx(before["total_seconds"] + after["made_again_seconds"], abs=0.5)
+    assert main(["bench", "cost", str(archive)]) == 0
+    assert f"making {len(bases)} base(s) again" in " ".join(capsys.readouterr().out.split())
     # A base the archive lacks is still archived.
     bases[0].unlink()
     assert main(["bench", "archive", str(second), "--out", str(archive)]) == 0

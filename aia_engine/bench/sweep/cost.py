@@ -2,8 +2,10 @@
 
 It reads a sweep directory or its archive (which keeps each session's journal). A base
 session (``shared/``) holds round 0: recording the demonstrations, pre-training, the
-first evaluation. A cell's session holds its rounds: teaching episodes, retraining, evaluation
-(its round 0 is its base's, repeated in its journal, and not counted again). Durations are the
+first evaluation. An archive also keeps, in ``made-again/``, the journals of the sweeps that made
+a base it holds again; each counts as a base of its own (``BASE/made-again/HASH``), as that time
+was spent. A cell's session holds its rounds: teaching episodes, retraining, evaluation (its
+round 0 is its base's, repeated in its journal, and not counted again). Durations are the
 journal's own: a phase's ``seconds`` where the event records one, otherwise the time between the
 events that open and close it. Journals written before demonstrations recorded their own seconds
 count each one as the median time between consecutive demonstrations: a stop between a session's
@@ -20,6 +22,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from aia_engine.data.journal import read_journal
+from aia_engine.bench.sweep.store import MADE_AGAIN
 from aia_engine.data.session import JOURNAL
 
 PHASES = ("demos", "pretraining", "teaching", "retraining", "evaluation")
@@ -63,6 +66,11 @@ def sweep_costs(directory: Path) -> dict:
         str(p.relative_to(directory / "shared")): session_phases(journal)
         for p in sorted((directory / "shared").glob("*/*")) if (journal := _journal(p)) is not None
     }
+    made_again = {
+        str(p.relative_to(directory / "shared").with_suffix("")): session_phases(p)
+        for p in sorted((directory / "shared").glob(f"*/*/{MADE_AGAIN}/*.jsonl"))
+    }
+    bases.update(made_again)
     cells = {}
     for result_file in sorted((directory / "cells").glob("*/*/*/result.json")):
         result = json.loads(result_file.read_text())
@@ -75,14 +83,15 @@ def sweep_costs(directory: Path) -> dict:
     for c in cells.values():
         by_method[c["method"]].append(c)
     by_base_method: dict[str, list[dict]] = defaultdict(list)
-    for name, b in bases.items():  # TASK/sS-dN-HASH[-METHOD] (config.Base.id)
-        by_base_method["-".join(name.split("/", 1)[1].split("-")[3:]) or "bc"].append(b)
+    for name, b in bases.items():  # TASK/sS-dN-HASH[-METHOD][/made-again/HASH] (config.Base.id)
+        by_base_method["-".join(name.split("/")[1].split("-")[3:]) or "bc"].append(b)
     return {
         "bases": bases,
         "cells": cells,
         "median_base": {m: _medians(v) for m, v in sorted(by_base_method.items())},
         "median_cell": {m: _medians(v) for m, v in sorted(by_method.items())},
         "total_seconds": round(sum(_total(b) for b in bases.values()) + sum(_total(c) for c in cells.values()), 1),
+        "made_again_seconds": round(sum(_total(b) for b in made_again.values()), 1),
     }
 
 

@@ -19,13 +19,15 @@ have in common (table2's cells are fig7's).
 
 An archive (``SweepStore.archive``) is the same layout less the sessions: the manifests, the
 runs, each cell's result.json (naming the commit that computed it) and log.txt, and the journal
-of each finished cell and base as ``journal.jsonl`` beside where its session was. It is small
+of each finished cell and base as ``journal.jsonl`` beside where its session was (and, for a base
+another sweep made again, that sweep's journal in ``made-again/HASH.jsonl`` beside it). It is small
 enough to commit, `aia bench report` and `aia bench cost` read it as they read the sweep, and a
 sweep re-run into a copy of it skips the cells it holds.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -38,6 +40,7 @@ from aia_engine.data.session import JOURNAL, Session
 from aia_engine.errors import AiaError
 
 RESULT = "result.json"
+MADE_AGAIN = "made-again"  # an archived base's folder of the journals of sweeps that made it again
 RESULT_SCHEMA = 1
 
 
@@ -135,7 +138,10 @@ class SweepStore:
 
         A base's journal already in the archive stays as it is: the cells archived before were
         trained from that base, and another sweep that made the base again at the same path
-        (another host, another commit) must not rewrite their history or their cost."""
+        (another host, another commit) must not rewrite their history or their cost. That
+        sweep's own journal goes beside it, as ``made-again/HASH.jsonl`` (HASH of its bytes, so
+        archiving it twice keeps one copy): the time spent making the base again is still time
+        the sweep took, and `aia bench cost` counts it."""
         as_is = [self.path / "runs.jsonl", *sorted((self.path / "sweeps").glob("*.json"))]
         journals = []  # each session's journal, kept in the folder that held the session
         for result in sorted((self.path / "cells").glob(f"**/{RESULT}")):
@@ -152,7 +158,12 @@ class SweepStore:
             if source.is_file():
                 target = Path(to) / place.relative_to(self.path)
                 if source in bases and target.is_file():
-                    continue
+                    data = source.read_bytes()
+                    if data == target.read_bytes():
+                        continue
+                    target = target.parent / MADE_AGAIN / f"{hashlib.sha256(data).hexdigest()[:12]}.jsonl"
+                    if target.is_file():
+                        continue
                 target.parent.mkdir(parents=True, exist_ok=True)
                 if source.name == RESULT:
                     data = stamped(source, target, commit)
