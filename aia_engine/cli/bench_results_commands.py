@@ -14,7 +14,7 @@ from aia_engine.bench.sweep.carry import pack, unpack
 from aia_engine.bench.sweep.config import load_sweep, preset_names
 from aia_engine.bench.sweep.cost import PHASES, sweep_costs
 from aia_engine.bench.sweep.report import collect_pages, write_report
-from aia_engine.bench.sweep.store import MADE_AGAIN, RESULT, SweepStore
+from aia_engine.bench.sweep.store import RESULT, SweepStore
 from aia_engine.cli.common import CliError, _paper_results, _say, _write_json, console, literal
 
 
@@ -93,7 +93,7 @@ def cmd_bench_cost(args: argparse.Namespace) -> int:
         for name, m in rows.items():
             parts = ", ".join(f"{phase} {m[phase]:.0f} s" for phase in PHASES if m[phase])
             console.print(f"median {kind} {literal(name)} (n={m['n']}): {m['total']:.0f} s ({parts})")
-    again = sum(MADE_AGAIN in name.split("/") for name in costs["bases"])
+    again = costs["made_again_bases"]
     made = f", {costs['made_again_seconds'] / 3600:.2f} h of it making {again} base(s) again" if again else ""
     console.print(f"total {costs['total_seconds'] / 3600:.2f} h of session time{made}")
     _write_json(args.json, costs)

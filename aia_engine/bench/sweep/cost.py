@@ -21,8 +21,8 @@ import statistics
 from collections import defaultdict
 from pathlib import Path
 
-from aia_engine.data.journal import read_journal
 from aia_engine.bench.sweep.store import MADE_AGAIN
+from aia_engine.data.journal import read_journal
 from aia_engine.data.session import JOURNAL
 
 PHASES = ("demos", "pretraining", "teaching", "retraining", "evaluation")
@@ -91,6 +91,7 @@ def sweep_costs(directory: Path) -> dict:
         "median_base": {m: _medians(v) for m, v in sorted(by_base_method.items())},
         "median_cell": {m: _medians(v) for m, v in sorted(by_method.items())},
         "total_seconds": round(sum(_total(b) for b in bases.values()) + sum(_total(c) for c in cells.values()), 1),
+        "made_again_bases": len(made_again),
         "made_again_seconds": round(sum(_total(b) for b in made_again.values()), 1),
     }
 
